@@ -1,0 +1,26 @@
+# Two entry points (see README): `make demo` runs the shipped examples, `make test` runs the suite.
+# Both create or update the virtual environment in .venv from pyproject.toml.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/flexmotion gantry design examples/gantry_chip_mounter.toml --out out/gantry_chip_mounter
+
+test: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/gantry.py
+
+clean:
+	rm -rf $(VENV) out build src/*.egg-info
