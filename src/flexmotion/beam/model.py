@@ -1,0 +1,291 @@
+"""A straight Euler–Bernoulli beam on [0, length]: supports, springs, masses, loads; static and
+modal solutions with Hermite-cubic finite elements.
+
+A :class:`BeamModel` is a description; the mesh is built when solved, with a node at every
+point where something is attached, so point loads, springs and masses sit exactly on nodes.
+Nodal degrees of freedom are (w, θ) per node: transverse displacement w [m] and slope
+θ = dw/dx [rad]. For static problems with loads at nodes and uniform distributed loads the
+nodal values are exact; frequencies converge as h⁴ in the element size h.
+
+Sign conventions: w, forces and distributed loads are positive in the same direction; moments
+and θ are positive counter-clockwise. ``support_force`` / ``support_moment`` return what the
+support or spring exerts *on the beam*.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from . import elements
+from .section import Section
+
+W, THETA = 0, 1  # local DOF index at a node
+
+
+class BeamModelError(ValueError):
+    """The beam description cannot be solved (a mechanism, or no mass for modes)."""
+
+
+@dataclass
+class _Attachment:
+    x: float
+    fix: dict[int, float] = field(default_factory=dict)      # dof -> prescribed value
+    spring: dict[int, float] = field(default_factory=dict)   # dof -> stiffness
+    mass: dict[int, float] = field(default_factory=dict)     # dof -> lumped mass / inertia
+    load: dict[int, float] = field(default_factory=dict)     # dof -> force / moment
+
+
+class BeamModel:
+    """Uniform Euler–Bernoulli beam of ``length`` [m] and ``section`` meshed by ``n_elements``.
+
+    Build it with the chaining methods, then call :meth:`static` or :meth:`modes`.
+    """
+
+    def __init__(self, length: float, section: Section, n_elements: int = 40):
+        length = float(length)
+        if not math.isfinite(length) or length <= 0:
+            raise ValueError(f"length must be positive, got {length!r}")
+        if int(n_elements) < 1:
+            raise ValueError(f"n_elements must be at least 1, got {n_elements!r}")
+        self.length = length
+        self.section = section
+        self.n_elements = int(n_elements)
+        self.distributed = 0.0
+        self._attachments: list[_Attachment] = []
+
+    # -- description -------------------------------------------------------------------------
+    def _at(self, x: float) -> _Attachment:
+        x = float(x)
+        if not (0.0 <= x <= self.length) or not math.isfinite(x):
+            raise ValueError(f"position x={x!r} is off the beam [0, {self.length}]")
+        a = _Attachment(x)
+        self._attachments.append(a)
+        return a
+
+    def pin(self, x: float, displacement: float = 0.0) -> "BeamModel":
+        """Translational support at x [m] with prescribed displacement [m]."""
+        self._at(x).fix[W] = float(displacement)
+        return self
+
+    def clamp(self, x: float, displacement: float = 0.0, rotation: float = 0.0) -> "BeamModel":
+        """Translation and rotation prescribed at x: displacement [m], rotation [rad]."""
+        a = self._at(x)
+        a.fix[W], a.fix[THETA] = float(displacement), float(rotation)
+        return self
+
+    def rotational_spring(self, x: float, k: float) -> "BeamModel":
+        """Rotational spring to ground at x, k [N·m/rad]; k = inf fixes the rotation at zero."""
+        return self._spring(x, THETA, k)
+
+    def translational_spring(self, x: float, k: float) -> "BeamModel":
+        """Translational spring to ground at x, k [N/m]; k = inf fixes the displacement at zero."""
+        return self._spring(x, W, k)
+
+    def _spring(self, x: float, dof: int, k: float) -> "BeamModel":
+        k = float(k)
+        if math.isnan(k) or k < 0:
+            raise ValueError(f"spring stiffness must be >= 0, got {k!r}")
+        a = self._at(x)
+        if math.isinf(k):
+            a.fix[dof] = 0.0
+        elif k > 0:
+            a.spring[dof] = k
+        return self
+
+    def point_mass(self, x: float, mass: float, rotary_inertia: float = 0.0) -> "BeamModel":
+        """Lumped mass [kg] and rotary inertia [kg·m²] at x."""
+        if mass < 0 or rotary_inertia < 0:
+            raise ValueError("point mass and rotary inertia must be >= 0")
+        a = self._at(x)
+        a.mass[W], a.mass[THETA] = float(mass), float(rotary_inertia)
+        return self
+
+    def point_load(self, x: float, force: float = 0.0, moment: float = 0.0) -> "BeamModel":
+        """Point force [N] and moment [N·m] at x."""
+        a = self._at(x)
+        a.load[W], a.load[THETA] = float(force), float(moment)
+        return self
+
+    def distributed_load(self, q: float) -> "BeamModel":
+        """Uniform transverse load q [N/m] over the whole beam (adds to any already given)."""
+        self.distributed += float(q)
+        return self
+
+    # -- discretisation ----------------------------------------------------------------------
+    def nodes(self) -> np.ndarray:
+        """Node positions [m]: a uniform mesh plus every attachment point."""
+        x = np.linspace(0.0, self.length, self.n_elements + 1)
+        x = np.union1d(x, [a.x for a in self._attachments])
+        keep = np.concatenate([[True], np.diff(x) > 1e-9 * self.length])
+        return x[keep]
+
+    def _node_of(self, nodes: np.ndarray, x: float) -> int:
+        i = int(np.argmin(np.abs(nodes - x)))
+        if abs(nodes[i] - x) > 1e-9 * self.length:
+            raise ValueError(f"no node at x={x}")
+        return i
+
+    def assemble(self) -> "Assembly":
+        """Global stiffness, mass and load (dense) with springs, masses and point loads added."""
+        nodes = self.nodes()
+        L = np.diff(nodes)
+        n_dof = 2 * nodes.size
+        K = np.zeros((n_dof, n_dof))
+        M = np.zeros((n_dof, n_dof))
+        f = np.zeros(n_dof)
+        idx = 2 * np.arange(L.size)[:, None] + np.arange(4)[None, :]
+        rows, cols = idx[:, :, None], idx[:, None, :]
+        np.add.at(K, (rows, cols), elements.stiffness(self.section.EI, L))
+        np.add.at(M, (rows, cols), elements.consistent_mass(self.section.mass_per_length, L))
+        if self.distributed:
+            np.add.at(f, idx, elements.uniform_load(self.distributed, L))
+        fixed: dict[int, float] = {}
+        for a in self._attachments:
+            base = 2 * self._node_of(nodes, a.x)
+            for d, k in a.spring.items():
+                K[base + d, base + d] += k
+            for d, m in a.mass.items():
+                M[base + d, base + d] += m
+            for d, p in a.load.items():
+                f[base + d] += p
+            for d, v in a.fix.items():
+                if base + d in fixed and fixed[base + d] != v:
+                    raise BeamModelError(f"conflicting prescribed values at x={a.x}")
+                fixed[base + d] = v
+        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed)
+
+    # -- solutions ---------------------------------------------------------------------------
+    def _dof_scale(self, nodes: np.ndarray) -> np.ndarray:
+        # Rotations scaled by the mean element length so that w and h·θ have like magnitudes:
+        # without it the generalised eigenproblem loses ~5 digits on fine meshes.
+        h = self.length / (nodes.size - 1)
+        return np.tile([1.0, h], nodes.size)
+
+    def static(self) -> "StaticSolution":
+        """Static displacements under the loads and prescribed support displacements."""
+        asm = self.assemble()
+        p = np.array(sorted(asm.fixed), dtype=int)
+        free = np.setdiff1d(np.arange(asm.K.shape[0]), p)
+        u = np.zeros(asm.K.shape[0])
+        u[p] = [asm.fixed[i] for i in p]
+        rhs = asm.f[free] - asm.K[np.ix_(free, p)] @ u[p]
+        d = self._dof_scale(asm.nodes)[free]
+        try:
+            y = scipy.linalg.solve(asm.K[np.ix_(free, free)] * np.outer(d, d), rhs * d, assume_a="pos")
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:
+            raise BeamModelError("the beam is not supported enough to carry load "
+                                 "(stiffness matrix is singular)") from exc
+        u[free] = y * d
+        return StaticSolution(self, asm, u)
+
+    def modes(self, n_modes: int = 3) -> "ModalSolution":
+        """Lowest ``n_modes`` natural frequencies and mass-normalised mode shapes."""
+        asm = self.assemble()
+        free = np.setdiff1d(np.arange(asm.K.shape[0]), list(asm.fixed))
+        if n_modes < 1 or n_modes > free.size:
+            raise BeamModelError(f"n_modes must be in 1..{free.size}, got {n_modes}")
+        d = self._dof_scale(asm.nodes)[free]
+        Kf = asm.K[np.ix_(free, free)] * np.outer(d, d)
+        Mf = asm.M[np.ix_(free, free)] * np.outer(d, d)
+        # Solve M φ = μ (K + σM) φ for the largest μ = 1/(ω² + σ): the lowest modes then carry
+        # an error relative to themselves, not to the highest mode (the direct K φ = ω² M φ
+        # loses about (n_elements)⁴·eps in the fundamental). σ > 0 only for an unsupported beam.
+        n = free.size
+        for sigma in (0.0, self.section.EI / (self.section.mass_per_length * self.length**4)):
+            try:
+                mu, phi = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n - n_modes, n - 1])
+                break
+            except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+                continue
+        else:
+            raise BeamModelError("mass matrix is not positive definite")
+        lam = 1.0 / mu[::-1] - sigma
+        phi = phi[:, ::-1] * d[:, None]
+        phi /= np.sqrt(np.einsum("ij,ij->j", phi, asm.M[np.ix_(free, free)] @ phi))
+        shapes = np.zeros((asm.K.shape[0], n_modes))
+        shapes[free] = phi
+        omega = np.sqrt(np.clip(lam, 0.0, None))
+        return ModalSolution(self, asm, omega, shapes)
+
+
+@dataclass
+class Assembly:
+    nodes: np.ndarray
+    K: np.ndarray
+    M: np.ndarray
+    f: np.ndarray
+    fixed: dict[int, float]
+
+
+def _interpolate(model: BeamModel, nodes: np.ndarray, u: np.ndarray, x, derivative: int) -> np.ndarray:
+    """Hermite interpolation of nodal vector(s) u (2N,) or (2N, k) at positions x."""
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    if np.any((x < 0) | (x > model.length)):
+        raise ValueError("position off the beam")
+    e = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, nodes.size - 2)
+    L = nodes[e + 1] - nodes[e]
+    N = elements.shape_functions((x - nodes[e]) / L, L, derivative)
+    dofs = 2 * e[:, None] + np.arange(4)[None, :]
+    if u.ndim == 1:
+        return np.einsum("ij,ij->i", N, u[dofs])
+    return np.einsum("ij,ijk->ik", N, u[dofs])
+
+
+@dataclass
+class StaticSolution:
+    model: BeamModel
+    assembly: Assembly
+    u: np.ndarray  # nodal (w, θ) interleaved
+
+    @property
+    def nodes(self) -> np.ndarray:
+        return self.assembly.nodes
+
+    def deflection(self, x) -> np.ndarray:
+        """w(x) [m]."""
+        return _interpolate(self.model, self.nodes, self.u, x, 0)
+
+    def slope(self, x) -> np.ndarray:
+        """θ(x) = dw/dx [rad]."""
+        return _interpolate(self.model, self.nodes, self.u, x, 1)
+
+    def bending_moment(self, x) -> np.ndarray:
+        """EI w''(x) [N·m] from the element curvature (exact at nodes only for nodal loading)."""
+        return self.model.section.EI * _interpolate(self.model, self.nodes, self.u, x, 2)
+
+    def _support(self, x: float, dof: int) -> float:
+        i = 2 * self.model._node_of(self.nodes, x) + dof
+        asm = self.assembly
+        if i in asm.fixed:
+            return float(asm.K[i] @ self.u - asm.f[i])
+        k = sum(a.spring.get(dof, 0.0) for a in self.model._attachments
+                if abs(a.x - x) <= 1e-9 * self.model.length)
+        return -k * float(self.u[i])
+
+    def support_force(self, x: float) -> float:
+        """Force [N] the support or translational spring at x exerts on the beam."""
+        return self._support(x, W)
+
+    def support_moment(self, x: float) -> float:
+        """Moment [N·m] the clamp or rotational spring at x exerts on the beam."""
+        return self._support(x, THETA)
+
+
+@dataclass
+class ModalSolution:
+    model: BeamModel
+    assembly: Assembly
+    omega: np.ndarray   # rad/s
+    shapes: np.ndarray  # (2N, n_modes), mass-normalised
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.omega / (2 * np.pi)
+
+    def shape(self, x, mode: int = 0) -> np.ndarray:
+        """Deflection of mode ``mode`` (0-based) at x."""
+        return _interpolate(self.model, self.assembly.nodes, self.shapes[:, mode], x, 0)
