@@ -117,9 +117,25 @@ class BeamModel:
 
     # -- discretisation ----------------------------------------------------------------------
     def nodes(self) -> np.ndarray:
-        """Node positions [m]: a uniform mesh plus every attachment point."""
+        """Node positions [m]: a uniform mesh with every attachment point made a node.
+
+        A mesh node closer than a third of an element to an attachment is moved onto it rather
+        than a new node inserted, so no element is much shorter than the rest (a sliver
+        element would ruin the conditioning)."""
         x = np.linspace(0.0, self.length, self.n_elements + 1)
-        x = np.union1d(x, [a.x for a in self._attachments])
+        h = self.length / self.n_elements
+        movable = np.ones(x.size, dtype=bool)
+        movable[[0, -1]] = False
+        extra = []
+        for p in sorted({a.x for a in self._attachments}):
+            i = int(np.argmin(np.abs(x - p)))
+            if abs(x[i] - p) <= 1e-9 * self.length:
+                movable[i] = False
+            elif movable[i] and abs(x[i] - p) < h / 3:
+                x[i], movable[i] = p, False
+            else:
+                extra.append(p)
+        x = np.union1d(x, extra)
         keep = np.concatenate([[True], np.diff(x) > 1e-9 * self.length])
         return x[keep]
 

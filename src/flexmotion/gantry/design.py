@@ -1,0 +1,274 @@
+"""The design procedure of Park et al. (2003), Fig. 10: the admissible window of the joint
+stiffness ratio β from the requirements.
+
+Lower bounds come from the bandwidth (Sec. 3) and from the head position error at the normal
+synchronous error and the maximum acceleration (Sec. 4, Eq. (5)); the upper bound from the
+joint torque at the abnormal mismatch (Eqs. (11)–(12) with (16)). Each bound is found for the
+worst head position over the travel, both with the closed forms (:class:`ClosedFormMethod`) and
+with the finite-element model (:class:`FEMethod`), which share one interface so that they run
+side by side on the same gantry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from ..beam import BeamModel
+from ..beam.dynamic_stiffness import exact_frequencies
+from . import closed_form as cf
+from . import fe
+from .system import Gantry
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """Design requirements (SI): bandwidth [Hz]; head-error limit [m] at the normal synchronous
+    error [m] and the maximum acceleration [m/s²]; joint torque limit [N·m] at the abnormal
+    mismatch [m]."""
+
+    bandwidth_hz: float
+    head_error_limit: float
+    sync_error_normal: float
+    acceleration: float
+    mismatch_abnormal: float
+    torque_limit: float
+
+
+def _worst_over_travel(fun, gantry: Gantry, maximize: bool, n_grid: int, vectorized: bool) -> tuple[float, float]:
+    """(value, ξ) of the max (or min) of fun(ξ) over the travel: a grid, then a bounded
+    refinement around the best grid point."""
+    grid = gantry.travel_grid(n_grid)
+    vals = np.asarray(fun(grid) if vectorized else [fun(x) for x in grid], dtype=float)
+    sign = -1.0 if maximize else 1.0
+    k = int(np.argmin(sign * vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    scalar = (lambda x: sign * float(np.asarray(fun(np.array([x])))[0])) if vectorized else (lambda x: sign * fun(x))
+    res = minimize_scalar(scalar, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * (hi - lo + 1)})
+    if res.fun < sign * vals[k]:
+        return sign * float(res.fun), float(res.x)
+    return float(vals[k]), float(grid[k])
+
+
+class ClosedFormMethod:
+    """The paper's closed forms (corrected, docs/errata.md). Bandwidth by Eq. (1), Harris's
+    ratio applied to f₀ = the clamped–clamped fundamental with the head at its worst position
+    (computed exactly, :func:`flexmotion.beam.dynamic_stiffness.exact_frequencies`)."""
+
+    name = "closed_form"
+    ratio = staticmethod(cf.harris_frequency_ratio)
+
+    def __init__(self, gantry: Gantry, n_grid: int = 2001):
+        self.gantry = gantry
+        self.n_grid = n_grid
+        self._f0 = None
+
+    @property
+    def clamped_fundamental_hz(self) -> float:
+        """f₀ [Hz]: clamped ends, head at the worst position of the travel."""
+        if self._f0 is None:
+            g = self.gantry
+
+            def f1(xi):
+                model = BeamModel(g.length, g.beam.section, 1).clamp(0.0).clamp(g.length)
+                if 0.0 < xi < 1.0 and g.head_mass:
+                    model.point_mass(xi * g.length, g.head_mass)
+                return float(exact_frequencies(model, 1)[0])
+
+            self._f0 = _worst_over_travel(f1, g, maximize=False, n_grid=21, vectorized=False)[0]
+        return self._f0
+
+    def fundamental_hz(self, beta: float) -> float:
+        return float(self.clamped_fundamental_hz * self.ratio(beta, 1))
+
+    def head_error(self, beta: float, req: Requirements) -> float:
+        g = self.gantry
+        w_a, P_a = g.inertia_loads(req.acceleration)
+        fun = lambda xi: cf.worst_head_error(xi, beta, req.sync_error_normal, w_a, P_a, g.length, g.EI)
+        return _worst_over_travel(fun, g, True, self.n_grid, True)[0]
+
+    def joint_torque(self, beta: float, req: Requirements) -> float:
+        g = self.gantry
+        w_a, P_a = g.inertia_loads(req.acceleration)
+        fun = lambda xi: cf.joint_torque(xi, beta, w_a, P_a, req.mismatch_abnormal, g.EI, g.length)
+        return _worst_over_travel(fun, g, True, self.n_grid, True)[0]
+
+
+class ExactRatioMethod(ClosedFormMethod):
+    """As :class:`ClosedFormMethod` but with the exact frequency ratio of the bare spring-beam
+    in place of Harris's empirical Eq. (1). Shown beside it in the report."""
+
+    name = "exact_ratio"
+    ratio = staticmethod(cf.exact_frequency_ratio)
+
+
+class FEMethod:
+    """The finite-element model: modes with the head mass at each position, static solutions
+    with the inertia loads and the tracking errors as support displacements."""
+
+    name = "fe"
+
+    def __init__(self, gantry: Gantry, n_grid: int = 41, modal_elements: int = fe.MODAL_ELEMENTS):
+        self.gantry = gantry
+        self.n_grid = n_grid
+        self.modal_elements = modal_elements
+
+    def fundamental_hz(self, beta: float) -> float:
+        g = self.gantry
+        fun = lambda xi: float(fe.frequencies(g.beam, beta, g.head_mass, xi, 1, self.modal_elements)[0])
+        return _worst_over_travel(fun, g, False, self.n_grid, False)[0]
+
+    def head_error(self, beta: float, req: Requirements) -> float:
+        g = self.gantry
+        w_a, P_a = g.inertia_loads(req.acceleration)
+        e = req.sync_error_normal
+
+        def fun(xi):
+            # one end delayed by e (either end, either sign), the other on command
+            cases = [(-e, 0.0), (0.0, -e), (e, 0.0), (0.0, e)]
+            return max(abs(fe.head_displacement(g.beam, beta, xi, w_a, P_a, e1, e2)) for e1, e2 in cases)
+
+        return _worst_over_travel(fun, g, True, self.n_grid, False)[0]
+
+    def joint_torque(self, beta: float, req: Requirements) -> float:
+        g = self.gantry
+        w_a, P_a = g.inertia_loads(req.acceleration)
+        dm = req.mismatch_abnormal
+
+        def fun(xi):
+            return max(max(abs(m) for m in fe.joint_moments(g.beam, beta, xi, w_a, P_a, 0.0, s))
+                       for s in (dm, -dm))
+
+        return _worst_over_travel(fun, g, True, self.n_grid, False)[0]
+
+
+# --- bounds --------------------------------------------------------------------------------
+
+def _t_to_beta(t: float) -> float:
+    return math.inf if t >= 1.0 else t / (1.0 - t)
+
+
+@dataclass
+class Bound:
+    """One bound on β. ``kind`` is 'lower' or 'upper'; ``value`` is the bound (0 or inf when the
+    requirement holds for every β, None when no β meets it)."""
+
+    name: str
+    kind: str
+    requirement: str
+    value: float | None
+    at_beta_0: float
+    at_beta_inf: float
+    unit: str
+
+    @property
+    def attainable(self) -> bool:
+        return self.value is not None
+
+    def to_dict(self) -> dict:
+        v = self.value
+        return {"value": None if v is None or math.isinf(v) else v,
+                "unbounded": v is not None and math.isinf(v),
+                "attainable": self.attainable, "kind": self.kind,
+                "requirement": self.requirement, "unit": self.unit,
+                "at_beta_0": self.at_beta_0, "at_beta_inf": self.at_beta_inf}
+
+
+def _bound(name, kind, requirement, unit, fun, limit, increasing, xtol=1e-12) -> Bound:
+    """β where fun(β) = limit, for fun monotone in β (increasing or decreasing)."""
+    g = lambda t: fun(_t_to_beta(t)) - limit
+    g0, g1 = g(0.0), g(1.0)
+    meets = (lambda v: v >= 0) if kind == "lower" and increasing else (lambda v: v <= 0)
+    at0, atinf = g0 + limit, g1 + limit
+    if meets(g0) and meets(g1):
+        value = 0.0 if kind == "lower" else math.inf
+    elif not meets(g0) and not meets(g1):
+        value = None
+    elif kind == "upper" and meets(g1):
+        value = math.inf
+    elif kind == "lower" and meets(g0):
+        value = 0.0
+    else:
+        value = _t_to_beta(brentq(g, 0.0, 1.0, xtol=xtol, rtol=4 * np.finfo(float).eps))
+    return Bound(name, kind, requirement, value, at0, atinf, unit)
+
+
+def beta_bounds(method, req: Requirements) -> dict[str, Bound]:
+    """The three bounds of Fig. 10 with one method."""
+    return {
+        "bandwidth_min": _bound("bandwidth_min", "lower",
+                                f"fundamental frequency >= {req.bandwidth_hz:g} Hz", "Hz",
+                                method.fundamental_hz, req.bandwidth_hz, increasing=True),
+        "head_error_min": _bound("head_error_min", "lower",
+                                 f"head error <= {req.head_error_limit * 1e6:g} um at "
+                                 f"{req.sync_error_normal * 1e6:g} um synchronous error and "
+                                 f"{req.acceleration:g} m/s^2", "m",
+                                 lambda b: method.head_error(b, req), req.head_error_limit,
+                                 increasing=False),
+        "torque_max": _bound("torque_max", "upper",
+                             f"joint torque <= {req.torque_limit:g} N*m at "
+                             f"{req.mismatch_abnormal * 1e6:g} um abnormal mismatch", "N*m",
+                             lambda b: method.joint_torque(b, req), req.torque_limit,
+                             increasing=True),
+    }
+
+
+@dataclass
+class DesignWindow:
+    """The feasible β window of one method, which requirement sets each end, and, when empty,
+    the conflicts and what would open the window."""
+
+    method: str
+    bounds: dict[str, Bound]
+    feasible: tuple[float, float] | None
+    lower_set_by: str | None
+    upper_set_by: str | None
+    conflicts: list[str] = field(default_factory=list)
+    advice: list[str] = field(default_factory=list)
+
+
+def design_window(method, req: Requirements) -> DesignWindow:
+    """Fig. 10 with one method: bounds, the window [max lower, upper] or the conflicts."""
+    bounds = beta_bounds(method, req)
+    lowers = {k: b for k, b in bounds.items() if b.kind == "lower"}
+    upper = bounds["torque_max"]
+    conflicts, advice = [], []
+    for b in bounds.values():
+        if not b.attainable:
+            end = "clamped joints (beta -> inf)" if b.kind == "lower" else "beta -> 0"
+            conflicts.append(f"{b.name}: no beta meets '{b.requirement}', not even with {end}")
+    if any(not b.attainable for b in bounds.values()):
+        if not lowers["bandwidth_min"].attainable:
+            advice.append("stiffen or lighten the beam (or lighten the head): even clamped it reaches "
+                          f"only {lowers['bandwidth_min'].at_beta_inf:.4g} Hz")
+        if not lowers["head_error_min"].attainable:
+            advice.append("improve synchronisation, lower the acceleration, or stiffen the beam: even "
+                          f"clamped the head error is {lowers['head_error_min'].at_beta_inf * 1e6:.4g} um")
+        return DesignWindow(method.name, bounds, None, None, None, conflicts, advice)
+    lo_name = max(lowers, key=lambda k: lowers[k].value)
+    lo, hi = lowers[lo_name].value, upper.value
+    if lo <= hi:
+        return DesignWindow(method.name, bounds, (lo, hi), lo_name, "torque_max")
+    g = method.gantry
+    w_a, P_a = g.inertia_loads(req.acceleration)
+    for name, b in lowers.items():
+        if b.value > hi:
+            conflicts.append(f"{name} (beta >= {b.value:.4g}) conflicts with torque_max (beta <= {hi:.4g})")
+            torque_needed = method.joint_torque(b.value, req)
+            advice.append(f"to admit beta = {b.value:.4g}: raise the torque limit to {torque_needed:.4g} N*m")
+            # mismatch that would leave torque_limit at beta = b.value (Eq. (16) is linear in it)
+            inertial = method.joint_torque(b.value, Requirements(**{**req.__dict__, "mismatch_abnormal": 0.0}))
+            per_metre = abs(float(cf.mismatch_moment(b.value, 1.0, g.EI, g.length)))
+            if inertial < req.torque_limit:
+                advice.append(f"or keep the abnormal mismatch below "
+                              f"{(req.torque_limit - inertial) / per_metre * 1e6:.4g} um")
+            if name == "bandwidth_min":
+                advice.append(f"or accept a bandwidth of {method.fundamental_hz(hi):.4g} Hz (at beta = {hi:.4g})")
+            else:
+                advice.append(f"or accept a head error of {method.head_error(hi, req) * 1e6:.4g} um "
+                              f"(at beta = {hi:.4g})")
+    advice.append("or use a stiffer, lighter beam (the paper's advice, Sec. 6)")
+    return DesignWindow(method.name, bounds, None, lo_name, "torque_max", conflicts, advice)
