@@ -1,0 +1,167 @@
+"""The ``flexmotion`` command.
+
+Bad input ends with a one-line message on stderr naming the field and the problem, and exit
+status 2, with nothing written; a solver that fails exits with status 1.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import __version__
+from .io.errors import InputError
+
+
+def _beta(text: str, name: str = "--beta") -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(f"{name}: not a number ({text!r})") from None
+    if math.isnan(v) or v < 0:
+        raise InputError(f"{name}: must be >= 0 (got {text})")
+    return v
+
+
+def _load(path: str):
+    from .io.gantry_config import load_gantry_config
+    cfg = load_gantry_config(path)
+    try:
+        return cfg, cfg.gantry(), cfg.requirements_obj()
+    except ValueError as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+@click.group()
+@click.version_option(__version__, prog_name="flexmotion")
+def cli():
+    """Dynamics and design of flexible precision-motion machines."""
+
+
+@cli.group()
+def gantry():
+    """Dual-drive gantry with compliant joints (Park et al., KSME Int. J. 17(4), 2003)."""
+
+
+@gantry.command()
+@click.argument("file")
+@click.option("--out", "out_dir", required=True, help="folder for design.json, report.md and figures")
+@click.option("--quiet", is_flag=True, help="no progress messages")
+def design(file, out_dir, quiet):
+    """Fig. 10 design procedure: the admissible window of the stiffness ratio beta."""
+    from .io.gantry_output import study_to_dict, summary_table
+    from .io.gantry_report import write_design_outputs
+    from .gantry.study import run_design
+
+    cfg, g, req = _load(file)
+    progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
+    study = run_design(g, req, cfg.analysis.design_beta, cfg.analysis.n_modes,
+                       cfg.analysis.fe_elements, progress)
+    ref = cfg.reference.model_dump() if cfg.reference else None
+    data = study_to_dict(study, cfg.model_dump(), ref)
+    write_design_outputs(study, data, Path(out_dir), cfg, progress)
+    click.echo(summary_table(study))
+    click.echo(f"\nwrote {Path(out_dir) / 'design.json'}, report.md and figures")
+
+
+@gantry.command()
+@click.argument("file")
+@click.option("--beta", "betas", multiple=True, help="stiffness ratio (repeatable; default from the file)")
+@click.option("--positions", default=5, show_default=True, help="number of head positions over the travel")
+@click.option("--json", "as_json", is_flag=True, help="print JSON instead of a table")
+def modes(file, betas, positions, as_json):
+    """Natural frequencies against beta and head position: Eq. (1), exact, FE."""
+    from .gantry import closed_form as cf
+    from .gantry import fe
+    from .gantry.design import ClosedFormMethod
+    from .io.writers import dumps
+
+    cfg, g, _ = _load(file)
+    beta_list = [_beta(b) for b in betas] if betas else list(cfg.analysis.betas)
+    if positions < 1:
+        raise InputError("--positions: must be >= 1")
+    n = cfg.analysis.n_modes
+    xi = g.travel_grid(positions) if positions > 1 else np.array([sum(g.travel) / 2])
+    f0 = ClosedFormMethod(g).clamped_fundamental_hz
+    rows = []
+    for b in beta_list:
+        bare = [float(cf.natural_frequency(b, g.EI, g.beam.mass_per_length, g.length, k)) for k in range(1, n + 1)]
+        fe_hz = [fe.frequencies(g.beam, b, g.head_mass, float(x), n, cfg.analysis.fe_elements).tolist() for x in xi]
+        rows.append({"beta": b, "bare_exact_hz": bare, "harris_fundamental_hz": float(f0 * cf.harris_frequency_ratio(b)),
+                     "fe_with_head_hz": fe_hz})
+    if as_json:
+        click.echo(dumps({"xi": xi.tolist(), "clamped_fundamental_with_head_hz": f0, "rows": rows}))
+        return
+    click.echo(f"clamped fundamental with head (worst position) f0 = {f0:.2f} Hz")
+    head = "beta      bare (exact) [Hz]            Eq.(1) f1 [Hz]  " + "  ".join(f"FE xi={x:.3f} [Hz]" for x in xi)
+    click.echo(head)
+    for r in rows:
+        bare = "/".join(f"{v:.1f}" for v in r["bare_exact_hz"])
+        fes = "  ".join("/".join(f"{v:.1f}" for v in f) for f in r["fe_with_head_hz"])
+        click.echo(f"{r['beta']:<8.4g}  {bare:<27}  {r['harris_fundamental_hz']:<14.1f}  {fes}")
+
+
+@gantry.command()
+@click.argument("file")
+@click.option("--beta", "beta", required=True, help="stiffness ratio beta = k l / (6 EI)")
+@click.option("--positions", default=11, show_default=True, help="number of head positions over the travel")
+@click.option("--json", "as_json", is_flag=True, help="print JSON instead of a table")
+def error(file, beta, positions, as_json):
+    """Head-error map over the travel at one beta: Eqs. (2)-(5) and Fig. 6."""
+    from .gantry import closed_form as cf
+    from .gantry import fe
+    from .io.writers import dumps
+
+    cfg, g, req = _load(file)
+    b = _beta(beta)
+    if positions < 2:
+        raise InputError("--positions: must be >= 2")
+    xi = g.travel_grid(positions)
+    w_a, P_a = g.inertia_loads(req.acceleration)
+    d1, d2 = cf.influence_functions(xi, b)
+    dm = cf.inertial_deflection(xi, b, w_a, P_a, g.length, g.EI)
+    worst = cf.worst_head_error(xi, b, req.sync_error_normal, w_a, P_a, g.length, g.EI)
+    rot = cf.rotational_error(xi, b, 0.0, req.sync_error_normal, g.length)
+    e = req.sync_error_normal
+    worst_fe = [max(abs(fe.head_displacement(g.beam, b, float(x), w_a, P_a, e1, e2))
+                    for e1, e2 in ((-e, 0.0), (0.0, -e), (e, 0.0), (0.0, e))) for x in xi]
+    data = {"beta": b, "xi": xi, "delta_1": d1, "delta_2": d2, "inertial_deflection_m": dm,
+            "worst_head_error_m": worst, "worst_head_error_fe_m": worst_fe,
+            "rotation_at_sync_error_rad": rot, "sync_error_m": e, "acceleration_m_s2": req.acceleration,
+            "max_head_error_m": float(np.max(worst)), "head_error_limit_m": req.head_error_limit}
+    if as_json:
+        click.echo(dumps(data))
+        return
+    click.echo(f"beta = {b:g}: synchronous error {e * 1e6:g} um, acceleration {req.acceleration:g} m/s^2")
+    click.echo("xi      delta_1  delta_2  delta_m [um]  |e_F| worst [um]  FE [um]   rotation [urad]")
+    for i, x in enumerate(xi):
+        click.echo(f"{x:<6.3f}  {d1[i]:<7.4f}  {d2[i]:<7.4f}  {dm[i] * 1e6:<12.3f}  {worst[i] * 1e6:<16.3f}  "
+                   f"{worst_fe[i] * 1e6:<8.3f}  {rot[i] * 1e6:.3f}")
+    verdict = "meets" if np.max(worst) <= req.head_error_limit else "EXCEEDS"
+    click.echo(f"max |e_F| = {np.max(worst) * 1e6:.3f} um: {verdict} the {req.head_error_limit * 1e6:g} um limit")
+
+
+def main(argv=None) -> int:
+    """Entry point: maps input errors to exit status 2 with a one-line message."""
+    try:
+        cli.main(args=argv, prog_name="flexmotion", standalone_mode=False)
+    except InputError as exc:
+        click.echo(f"flexmotion: error: {exc}", err=True)
+        return 2
+    except click.exceptions.UsageError as exc:
+        click.echo(f"flexmotion: error: {exc.format_message()}", err=True)
+        return 2
+    except click.exceptions.Abort:
+        click.echo("flexmotion: aborted", err=True)
+        return 1
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,174 @@
+"""A whole gantry design run: the Fig. 10 procedure with every method side by side, and the
+design evaluated at the chosen β. Pure computation; writing files is in :mod:`flexmotion.io`."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..beam import BeamModel
+from ..beam.dynamic_stiffness import exact_frequencies
+from . import closed_form as cf
+from . import fe
+from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
+from .design import (ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements,
+                     _worst_over_travel, design_window)
+from .system import Gantry
+
+
+class PrintedEq2Method(ClosedFormMethod):
+    """Closed forms with Eq. (2) as printed (erratum E3): only to show what the paper's
+    misprint would make of the head-error bound."""
+
+    name = "printed_eq2"
+
+    def head_error(self, beta: float, req: Requirements) -> float:
+        g = self.gantry
+        w_a, P_a = g.inertia_loads(req.acceleration)
+
+        def fun(xi):
+            d1, d2 = cf.influence_functions(xi, beta)
+            dm = np.abs(cf.inertial_deflection_printed(xi, beta, w_a, P_a, g.length, g.EI))
+            return dm + req.sync_error_normal * np.maximum(d1, d2)
+
+        return _worst_over_travel(fun, g, True, self.n_grid, True)[0]
+
+
+METHODS = {m.name: m for m in (ClosedFormMethod, ExactRatioMethod, FEMethod, PrintedEq2Method)}
+
+
+@dataclass
+class DesignPoint:
+    """The gantry evaluated at one β (worst head position over the travel for each quantity)."""
+
+    beta: float
+    joint_stiffness: float                 # N·m/rad
+    frequencies_fe_hz: list[float]         # with the head at the travel's worst position
+    frequencies_bare_exact_hz: list[float]
+    frequencies_harris_hz: list[float]     # Eq. (1) × f₀ (with head) for each mode
+    head_error_cf: float                   # m
+    head_error_fe: float
+    joint_torque_cf: float                 # N·m
+    joint_torque_fe: float
+    rotation_per_mismatch_max: float       # rad/m: worst |θ|/|δ_y| over the travel (Fig. 6)
+    driving: dict | None = None
+
+
+@dataclass
+class DesignStudy:
+    gantry: Gantry
+    requirements: Requirements
+    windows: dict[str, DesignWindow]
+    clamped_fundamental_hz: float
+    bare_clamped_fundamental_hz: float
+    point: DesignPoint
+    timings_s: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def _driving_summary(g: Gantry, beta: float, req: Requirements, n: int = 41) -> tuple[dict, list[str]]:
+    """Driving forces of both axes over the travel at β under the maximum acceleration and the
+    normal synchronous error (Eqs. (18)–(24))."""
+    car = g.carriage
+    notes = []
+    xi = g.travel_grid(n)
+    F1, F2, cases, locked = [], [], set(), False
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SelfLockingWarning)
+        for x in xi:
+            l1, l2 = g.axis_loads(float(x), beta, req.acceleration, req.sync_error_normal)
+            r1, r2 = solve_driving_force(l1, car), solve_driving_force(l2, car)
+            F1.append(r1.F_By)
+            F2.append(r2.F_By)
+            cases.update((r1.case, r2.case))
+            locked |= r1.self_locking or r2.self_locking
+    if caught:
+        notes.append(str(caught[0].message))
+    den_i, den_ii = self_locking_denominators(car)
+    alpha = req.acceleration / g.gravity
+    dF24 = driving_force_difference(xi, beta, alpha, car, g.length, g.weights()[1])
+    F1, F2 = np.array(F1), np.array(F2)
+    for name, den in (("d - 2 e mu (case i)", den_i), ("d - 2 (e - s) mu (case ii)", den_ii)):
+        if den <= 0:
+            notes.append(f"self-locking: {name} = {den:.4g} m <= 0 (Eq. 23)")
+        elif den < 0.2 * car.d:
+            notes.append(f"close to self-locking: {name} = {den:.4g} m is under 20 % of d (Eq. 23)")
+    return {
+        "xi": xi.tolist(),
+        "F_By_axis1_N": F1.tolist(), "F_By_axis2_N": F2.tolist(),
+        "max_F_By_N": float(np.max(np.maximum(F1, F2))),
+        "max_difference_N": float(np.max(np.abs(F1 - F2))),
+        "max_difference_eq24_N": float(np.max(np.abs(dF24))),
+        "cases": sorted(cases), "self_locking": bool(locked),
+        "denominators_m": {"case_i": den_i, "case_ii": den_ii},
+    }, notes
+
+
+def choose_beta(windows: dict[str, DesignWindow], requested: float | None) -> float:
+    """The β to evaluate: the requested one, else the geometric middle of the FE window, else of
+    the closed-form window, else the largest lower bound."""
+    if requested is not None:
+        return requested
+    for name in ("fe", "closed_form"):
+        w = windows.get(name)
+        if w is not None and w.feasible:
+            lo, hi = w.feasible
+            if math.isinf(hi):
+                return max(2 * lo, 1.0)
+            return math.sqrt(lo * hi) if lo > 0 else hi / 2
+    lows = [b.value for w in windows.values() for b in w.bounds.values()
+            if b.kind == "lower" and b.value is not None]
+    return max(lows) if lows else 1.0
+
+
+def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
+             fe_elements: int = fe.MODAL_ELEMENTS) -> tuple[DesignPoint, list[str]]:
+    cfm, fem = ClosedFormMethod(g), FEMethod(g, modal_elements=fe_elements)
+    worst_xi = _worst_over_travel(
+        lambda x: float(fe.frequencies(g.beam, beta, g.head_mass, x, 1, fe_elements)[0]),
+        g, False, 21, False)[1]
+    f_fe = fe.frequencies(g.beam, beta, g.head_mass, worst_xi, n_modes, fe_elements)
+    bare = [float(cf.natural_frequency(beta, g.EI, g.beam.mass_per_length, g.length, n))
+            for n in range(1, n_modes + 1)]
+    # Eq. (1) per mode: f_n = f_0,n × ratio, with f_0,n the clamped mode n with the head
+    clamped = BeamModel(g.length, g.beam.section, 1).clamp(0.0).clamp(g.length)
+    if 0 < worst_xi < 1 and g.head_mass:
+        clamped.point_mass(worst_xi * g.length, g.head_mass)
+    f0n = exact_frequencies(clamped, n_modes)
+    harris = [float(f0n[n - 1] * cf.harris_frequency_ratio(beta, n)) for n in range(1, n_modes + 1)]
+    xi = g.travel_grid(201)
+    rot = float(np.max(np.abs(cf.rotational_error(xi, beta, 0.0, 1.0, g.length))))
+    notes = []
+    driving = None
+    if g.carriage is not None:
+        driving, notes = _driving_summary(g, beta, req)
+    point = DesignPoint(beta, float(cf.joint_stiffness(beta, g.EI, g.length)), f_fe.tolist(), bare,
+                        harris, cfm.head_error(beta, req), fem.head_error(beta, req),
+                        cfm.joint_torque(beta, req), fem.joint_torque(beta, req), rot, driving)
+    return point, notes
+
+
+def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n_modes: int = 3,
+               fe_elements: int = fe.MODAL_ELEMENTS, progress=None) -> DesignStudy:
+    """Fig. 10 with every method, then the design evaluated at the chosen β."""
+    windows, timings = {}, {}
+    for name, cls in METHODS.items():
+        if progress:
+            progress(f"bounds: {name}")
+        t0 = time.perf_counter()
+        method = cls(g, modal_elements=fe_elements) if cls is FEMethod else cls(g)
+        windows[name] = design_window(method, req)
+        timings[name] = time.perf_counter() - t0
+    beta = choose_beta(windows, design_beta)
+    if progress:
+        progress(f"evaluating the design at beta = {beta:.4g}")
+    t0 = time.perf_counter()
+    point, notes = evaluate(g, beta, req, n_modes, fe_elements)
+    timings["evaluate"] = time.perf_counter() - t0
+    bare = float(cf.natural_frequency(np.inf, g.EI, g.beam.mass_per_length, g.length, 1))
+    return DesignStudy(g, req, windows, ClosedFormMethod(g).clamped_fundamental_hz, bare, point,
+                       timings, notes)

@@ -1,0 +1,1 @@
+"""Configuration schemas and loading, and result writers."""
