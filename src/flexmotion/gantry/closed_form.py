@@ -49,7 +49,8 @@ def harris_frequency_ratio(beta, n: int = 1):
 
     The ratio is to the clamped–clamped frequency *of the same mode n* (for n = 1 the
     fundamental, as the paper says; for n > 1 the printed normalisation only makes sense this
-    way, erratum E2). Empirical: within 1 % of the exact ratio for n = 1 (see tests).
+    way, erratum E2). Empirical: within 2.5 % of the exact ratio for n = 1 and 8.5 % for
+    n = 2, 3 (tests/test_gantry_closed_form.py).
     """
     beta = _b(beta)
     with np.errstate(invalid="ignore"):

@@ -16,7 +16,7 @@ from . import closed_form as cf
 from . import fe
 from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
 from .design import (ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements,
-                     _worst_over_travel, design_window)
+                     _bound, _worst_over_travel, design_window)
 from .system import Gantry
 
 
@@ -66,6 +66,7 @@ class DesignStudy:
     clamped_fundamental_hz: float
     bare_clamped_fundamental_hz: float
     point: DesignPoint
+    midspan_head_error_min: float | None = None   # head-error bound with the head held at ξ = 0.5
     timings_s: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -171,4 +172,11 @@ def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n
     timings["evaluate"] = time.perf_counter() - t0
     bare = float(cf.natural_frequency(np.inf, g.EI, g.beam.mass_per_length, g.length, 1))
     return DesignStudy(g, req, windows, ClosedFormMethod(g).clamped_fundamental_hz, bare, point,
-                       timings, notes)
+                       midspan_head_error_bound(g, req), timings, notes)
+
+
+def midspan_head_error_bound(g: Gantry, req: Requirements) -> float | None:
+    """Head-error bound on β with the head held at midspan instead of the worst position."""
+    w_a, P_a = g.inertia_loads(req.acceleration)
+    err = lambda b: float(cf.worst_head_error(0.5, b, req.sync_error_normal, w_a, P_a, g.length, g.EI))
+    return _bound("head_error_min", "lower", "", "m", err, req.head_error_limit, increasing=False).value

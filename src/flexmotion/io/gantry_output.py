@@ -41,6 +41,7 @@ def study_to_dict(study: DesignStudy, config: dict | None = None, reference: dic
                            "upper_bound_set_by": win.upper_set_by,
                            "conflicts": win.conflicts, "advice": win.advice}
                     for name, win in w.items()},
+        "head_error_min_at_midspan": study.midspan_head_error_min,
         "design_point": asdict(study.point),
         "warnings": study.warnings,
         "timings_s": study.timings_s,
@@ -85,7 +86,7 @@ def summary_table(study: DesignStudy) -> str:
         lines.append(f"  max driving force {d['max_F_By_N']:.1f} N, max difference between axes "
                      f"{d['max_difference_N']:.1f} N (Eq. 24: {d['max_difference_eq24_N']:.1f} N), "
                      f"cases {', '.join(d['cases'])}{', SELF-LOCKING' if d['self_locking'] else ''}")
-    for win in study.windows.values():
+    for win in (study.windows["closed_form"], study.windows["fe"]):
         for c in win.conflicts:
             lines.append(f"conflict ({win.method}): {c}")
         for a in win.advice:

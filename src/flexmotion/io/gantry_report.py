@@ -1,0 +1,202 @@
+"""Writes a gantry design run: design.json, the figures (Figs. 4, 5, 6, 8, 9, 11 and the design
+bounds) and report.md with numbers, figures and the equations used side by side."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .gantry_output import BOUND_KEYS, METHOD_TITLES
+from .writers import OutputFolder, dumps
+
+FIGURES = {
+    "fig04_frequency_ratio.png": "Fig. 4 - frequency ratio against the stiffness ratio: Eq. (1) (dashed), "
+                                 "the exact frequency equation (solid), FE with the head (markers).",
+    "fig05_influence_functions.png": "Fig. 5 - displacement influence functions, Eqs. (3)-(4).",
+    "fig06_rotational_error.png": "Fig. 6 - rotation of the head per unit servo mismatch.",
+    "fig08_joint_moments.png": "Fig. 8 - head part of the joint-1 moment and the moment difference "
+                               "under the maximum acceleration, Eqs. (11)-(12).",
+    "fig09_driving_force_difference.png": "Fig. 9 - driving-force difference between the axes, Eq. (24).",
+    "fig11_head_error.png": "Fig. 11 - worst head position error, corrected Eqs. (2)-(5), with the limit.",
+    "design_bounds.png": "The three design criteria against beta with the bounds of each method.",
+}
+
+
+def _figures(study):
+    from ..plots import gantry as gp
+    g, req = study.gantry, study.requirements
+    figs = {
+        "fig04_frequency_ratio.png": lambda: gp.frequency_ratio_figure(g, req),
+        "fig05_influence_functions.png": lambda: gp.influence_functions_figure(),
+        "fig06_rotational_error.png": lambda: gp.rotational_error_figure(g),
+        "fig08_joint_moments.png": lambda: gp.joint_moment_figure(g, req),
+        "fig11_head_error.png": lambda: gp.head_error_figure(g, req),
+        "design_bounds.png": lambda: gp.design_bounds_figure(g, req, study.windows),
+    }
+    if g.carriage is not None:
+        figs["fig09_driving_force_difference.png"] = lambda: gp.driving_force_difference_figure(g, req)
+    return figs
+
+
+def write_design_outputs(study, data: dict, out_dir: Path, cfg, progress=None) -> None:
+    """All files of a design run, or none of them."""
+    with OutputFolder(out_dir) as tmp:
+        (tmp / "design.json").write_text(dumps(data) + "\n")
+        made = []
+        for name, build in _figures(study).items():
+            if progress:
+                progress(f"figure {name}")
+            fig = build()
+            fig.savefig(tmp / name, dpi=110)
+            made.append(name)
+        (tmp / "report.md").write_text(design_report(study, data, cfg, made))
+
+
+def _b(v) -> str:
+    if v is None:
+        return "none"
+    if isinstance(v, float) and math.isinf(v):
+        return "∞"
+    return f"{v:.3f}"
+
+
+def _window_text(win) -> str:
+    if win.feasible is None:
+        return "**no feasible β**"
+    lo, hi = win.feasible
+    return f"**{_b(lo)} ≤ β ≤ {_b(hi)}** (lower end set by `{win.lower_set_by}`, upper by `{win.upper_set_by}`)"
+
+
+def _comparison(study, ref) -> list[str]:
+    """Where the corrected formulas and the FE model change the paper's conclusions, and why."""
+    w = study.windows
+    cfb, feb = w["closed_form"].bounds, w["fe"].bounds
+    out = []
+
+    def close(a, b, tol=0.03):
+        return a is not None and b is not None and abs(a - b) <= tol * max(abs(b), 1e-12)
+
+    bw = ref.get("bandwidth_min")
+    if bw is not None:
+        ex = w["exact_ratio"].bounds["bandwidth_min"].value
+        out.append(
+            f"- **Bandwidth bound.** Paper: β ≥ {bw:g}. Eq. (1) with f₀ = {study.clamped_fundamental_hz:.1f} Hz "
+            f"(clamped, head at its worst position) gives β ≥ {_b(cfb['bandwidth_min'].value)}"
+            f"{' (the paper read its value off Fig. 4)' if close(cfb['bandwidth_min'].value, bw) else ''}. "
+            f"But Eq. (1) is Harris's empirical ratio for a *bare* beam (within 2.4 % of the exact ratio for n = 1); "
+            f"the exact ratio gives β ≥ {_b(ex)}, and the FE model, in which the {study.gantry.head_mass:g} kg head "
+            f"itself sits on the beam, gives β ≥ {_b(feb['bandwidth_min'].value)}. A heavy head makes the "
+            f"fundamental a mass-on-beam mode whose frequency depends less on the end springs than a bare "
+            f"beam's, so applying the bare-beam ratio to the with-head frequency is conservative here.")
+    he = ref.get("head_error_min")
+    if he is not None:
+        pr = w["printed_eq2"].bounds["head_error_min"]
+        pr_text = (f"β ≥ {_b(pr.value)}" if pr.value is not None else
+                   f"no β at all (even clamped joints give {pr.at_beta_inf * 1e6:.1f} µm)")
+        mid = study.midspan_head_error_min
+        out.append(
+            f"- **Head-error bound.** Paper: β ≥ about {he:g}. With Eq. (2) corrected (erratum E3) the bound is "
+            f"β ≥ {_b(cfb['head_error_min'].value)} for the worst head position over the travel, and the FE "
+            f"model agrees (β ≥ {_b(feb['head_error_min'].value)}). With the head held at midspan the bound "
+            f"is β ≥ {_b(mid)}{' (close to the paper' + chr(8217) + 's value)' if close(mid, he, 0.05) else ''}; but "
+            f"off midspan the delayed joint's influence function δᵢ exceeds ½ while the inertial deflection "
+            f"has barely fallen, so the worst position lies off centre (Fig. 11) and needs the stiffer joint. "
+            f"Eq. (2) as printed would give {pr_text}: its head term is too large by 1/(ξ(1−ξ)), at least a "
+            f"factor 4, so the paper's own figures cannot have used it: the misprint is typographical.")
+    tq = ref.get("torque_max")
+    if tq is not None:
+        out.append(
+            f"- **Torque bound.** Paper: β ≤ {tq:g}; here β ≤ {_b(cfb['torque_max'].value)} (FE "
+            f"{_b(feb['torque_max'].value)}). Eqs. (11), (12) and (16) are correct as printed.")
+    if bw is not None and he is not None:
+        cf_win, fe_win = w["closed_form"], w["fe"]
+        out.append(
+            f"- **What sets the lower bound.** The paper: the bandwidth (0.87 > 0.8). Here, with the "
+            f"corrected head error: `{cf_win.lower_set_by}` in the closed forms and `{fe_win.lower_set_by}` in "
+            f"the FE model. The window is {_window_text(cf_win)} by the closed forms and "
+            f"{_window_text(fe_win)} by FE"
+            + ("." if fe_win.feasible else ": closed."))
+    return out
+
+
+def design_report(study, data: dict, cfg, figures: list[str]) -> str:
+    g, req, p, w = study.gantry, study.requirements, study.point, study.windows
+    L = [f"# {cfg.title}", "",
+         f"flexmotion {data['flexmotion_version']} — dual-drive gantry design after Park et al., "
+         "KSME Int. J. 17(4), 2003 (the paper's Fig. 10 procedure). SI units; β = k l/(6EI).", ""]
+    L += ["## Result", "",
+          f"- Closed forms (corrected): {_window_text(w['closed_form'])}",
+          f"- Finite-element model: {_window_text(w['fe'])}", ""]
+    ref = cfg.reference.model_dump() if cfg.reference else {}
+    L += ["| bound | requirement | " + " | ".join(METHOD_TITLES[n] for n in w) + (" | paper |" if ref else " |"),
+          "|---|---|" + "---|" * len(w) + ("---|" if ref else "")]
+    for k in BOUND_KEYS:
+        row = f"| `{k}` | {w['closed_form'].bounds[k].requirement} | " + " | ".join(_b(w[n].bounds[k].value) for n in w)
+        L.append(row + (f" | {_b(ref.get(k))} |" if ref else " |"))
+    L.append("")
+    for win in (w["closed_form"], w["fe"]):
+        for c in win.conflicts:
+            L.append(f"- Conflict ({win.method}): {c}")
+        for a in win.advice:
+            L.append(f"  - {a}")
+    if ref:
+        L += ["", "## Where the corrected formulas change the paper's conclusions", ""]
+        L += _comparison(study, ref)
+        if ref.get("note"):
+            L += ["", f"Reference values: {ref['note']}."]
+    L += ["", "## Inputs", "",
+          "| quantity | value |", "|---|---|",
+          f"| beam length l | {g.length:.6g} m |",
+          f"| bending stiffness EI | {g.EI:.6g} N·m² |",
+          f"| beam mass per length m | {g.beam.mass_per_length:.6g} kg/m ({g.beam.mass_per_length * g.length:.4g} kg) |",
+          f"| head mass M | {g.head_mass:g} kg, travel ξ ∈ [{g.travel[0]:g}, {g.travel[1]:g}] |",
+          f"| clamped fundamental, bare / with head | {study.bare_clamped_fundamental_hz:.2f} Hz / {study.clamped_fundamental_hz:.2f} Hz |",
+          f"| required bandwidth | {req.bandwidth_hz:g} Hz |",
+          f"| head-error limit at synchronous error, acceleration | {req.head_error_limit * 1e6:g} µm at {req.sync_error_normal * 1e6:g} µm, {req.acceleration:g} m/s² |",
+          f"| torque limit at abnormal mismatch | {req.torque_limit:g} N·m at {req.mismatch_abnormal * 1e6:g} µm |"]
+    if g.carriage is not None:
+        c = g.carriage
+        L.append(f"| carriage d, e, s, h, c | {c.d:g}, {c.e:g}, {c.s:g}, {c.h:g}, {c.c:g} m; μ = {c.mu:g}, K_c = {c.K_c:g} 1/m |")
+    L += ["", "Assumptions behind these numbers are written beside them in the input file.", ""]
+    w_a, P_a = g.inertia_loads(req.acceleration)
+    L += ["## Equations used, with the numbers", "",
+          "| criterion | equation (corrected form) | value |", "|---|---|---|",
+          "| bandwidth, Eq. (1) | $f_1 = f_0\\,(2/3)^2\\,[1 + \\tfrac12\\,6\\beta/(5+6\\beta)]^2$ | "
+          f"f₀ = {study.clamped_fundamental_hz:.2f} Hz; at β = {p.beta:.4g}: Eq. (1) {p.frequencies_harris_hz[0]:.2f} Hz, FE {p.frequencies_fe_hz[0]:.2f} Hz |",
+          "| exact frequency equation | symmetric: $6\\beta[\\tan(\\lambda/2)+\\tanh(\\lambda/2)] + 2\\lambda = 0$; antisymmetric: $2\\lambda\\tan(\\lambda/2) = 6\\beta[1-\\tan(\\lambda/2)/\\tanh(\\lambda/2)]$ | "
+          f"bare beam at β = {p.beta:.4g}: " + ", ".join(f"{f:.1f}" for f in p.frequencies_bare_exact_hz) + " Hz |",
+          "| inertial deflection, Eq. (2) | $\\delta_m = -\\frac{w_a l^4}{24EI}\\xi(1-\\xi)[\\frac{1}{1+3\\beta}+\\xi(1-\\xi)] - \\frac{P_a l^3}{3EI}\\xi^2(1-\\xi)^2[1-\\frac{\\beta}{1+\\beta}(\\frac{5+6\\beta}{2+6\\beta}-\\xi(1-\\xi))]$ | "
+          f"w_a = {w_a:.4g} N/m, P_a = {P_a:.4g} N |",
+          "| influence functions, Eqs. (3)–(4) | $\\delta_1 = 1-\\xi-\\frac{\\beta}{1+\\beta}(3\\xi^2-2\\xi^3-\\xi)$, $\\delta_2 = 1-\\delta_1$ | |",
+          "| head error, Eq. (5) | $e_F = \\delta_1 e_1 + \\delta_2 e_2 + \\delta_m$, one end delayed by the synchronous error | "
+          f"worst at β = {p.beta:.4g}: {p.head_error_cf * 1e6:.2f} µm (FE {p.head_error_fe * 1e6:.2f} µm) |",
+          "| rotational error (Fig. 6) | $\\theta = \\frac{e_2-e_1}{l}\\,\\frac{1+6\\beta\\xi(1-\\xi)}{1+\\beta}$ | "
+          f"worst {p.rotation_per_mismatch_max:.4g} rad per m of mismatch |",
+          "| joint moment, Eqs. (11)–(12) | $M_{a1} = \\frac{\\beta}{1+3\\beta}\\frac{w_a l^2}{4} + \\frac{\\beta}{(1+\\beta)(1+3\\beta)}\\{1+(1+3\\beta)(1-\\xi)\\}(1-\\xi)\\xi l P_a$ | |",
+          "| mismatch moment, Eq. (16) | $M_{\\delta y} = EI\\,\\frac{\\beta}{1+\\beta}\\,\\frac{6\\delta_y}{l^2}$ | "
+          f"worst total at β = {p.beta:.4g}: {p.joint_torque_cf:.1f} N·m (FE {p.joint_torque_fe:.1f} N·m) |"]
+    if p.driving:
+        d = p.driving
+        L += ["| driving force, Eqs. (21)–(22) | $F_{By} = \\frac{d}{d-2e\\mu}\\{R_a + \\mu(R_g + \\frac{2M_a}{d} + F_{LM} + \\frac{M_g-M_{LM}}{e})\\}$ (case i) | "
+              f"max {d['max_F_By_N']:.1f} N, cases: {', '.join(d['cases'])} |",
+              "| self-locking, Eq. (23) | $d - 2e\\mu \\to 0$, $d - 2(e-s)\\mu \\to 0$ | "
+              f"{d['denominators_m']['case_i']:.4g} m, {d['denominators_m']['case_ii']:.4g} m"
+              f"{' — SELF-LOCKING' if d['self_locking'] else ' (no self-locking)'} |",
+              "| driving-force difference, Eq. (24) | $\\Delta F_{By} = \\frac{d}{d-2e\\mu}\\{(\\alpha+\\mu) + [\\frac{2\\alpha\\beta}{1+\\beta}(1+\\mu\\frac{l}{d}) + \\mu(2+K_c l)]\\xi(1-\\xi)\\}(1-2\\xi)P_g$ | "
+              f"max {d['max_difference_eq24_N']:.1f} N (equilibrium of both carriages: {d['max_difference_N']:.1f} N) |"]
+    L += ["", f"## The design at β = {p.beta:.4g}", "",
+          f"Joint stiffness k = 6EIβ/l = {p.joint_stiffness:.4g} N·m/rad.", "",
+          "| mode | FE with head [Hz] | exact, bare beam [Hz] | Eq. (1) × f₀,ₙ [Hz] |", "|---|---|---|---|"]
+    for i, (a, b, c) in enumerate(zip(p.frequencies_fe_hz, p.frequencies_bare_exact_hz, p.frequencies_harris_hz)):
+        L.append(f"| {i + 1} | {a:.2f} | {b:.2f} | {c:.2f} |")
+    if study.warnings:
+        L += ["", "**Warnings**", ""] + [f"- {m}" for m in study.warnings]
+    L += ["", "## Figures", ""]
+    for name in figures:
+        L += [f"![{FIGURES[name]}]({name})", "", f"*{FIGURES[name]}*", ""]
+    L += ["## Errata of the printed paper", "",
+          "See `docs/errata.md` in the flexmotion repository: E1 β = kl/(6EI) (the l was lost); "
+          "E2 Eq. (1)'s normalisation for n > 1; E3 Eq. (2)'s head term needs ξ²(1−ξ)²; "
+          "E4 Eqs. (7)–(8) lack the factor l on the head term; E5 Eq. (19) is misnumbered (4).", ""]
+    L += ["## Run time", "", "| step | s |", "|---|---|"] + [f"| {k} | {v:.3f} |" for k, v in study.timings_s.items()]
+    return "\n".join(L) + "\n"
