@@ -57,3 +57,17 @@ def shape_functions(s: np.ndarray, L: np.ndarray, derivative: int = 0) -> np.nda
     else:
         raise ValueError("derivative must be 0, 1 or 2")
     return np.stack(np.broadcast_arrays(*N), axis=-1)
+
+
+def strain_factor(EI: float, L: np.ndarray) -> np.ndarray:
+    """Factor C of the element stiffness, k = CᵀC, shape (n, 2, 4).
+
+    The curvature of a Hermite cubic is linear along the element, so with its mean κ̄ and its
+    change Δκ the strain energy is ½ EI L (κ̄² + Δκ²/12): the rows are √(EI L)·N''(½) and
+    √(EI L/12)·(N''(1) − N''(0)). Used to evaluate φᵀKφ = |Cφ|² without cancellation.
+    """
+    L = np.atleast_1d(np.asarray(L, dtype=float))
+    zero, one = np.zeros_like(L), np.ones_like(L)
+    mean = shape_functions(0.5 * one, L, 2)
+    change = shape_functions(one, L, 2) - shape_functions(zero, L, 2)
+    return np.stack([np.sqrt(EI * L)[:, None] * mean, np.sqrt(EI * L / 12)[:, None] * change], axis=1)

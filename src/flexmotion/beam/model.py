@@ -15,6 +15,7 @@ support or spring exerts *on the beam*.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -160,10 +161,12 @@ class BeamModel:
         if self.distributed:
             np.add.at(f, idx, elements.uniform_load(self.distributed, L))
         fixed: dict[int, float] = {}
+        spring_rows = []
         for a in self._attachments:
             base = 2 * self._node_of(nodes, a.x)
             for d, k in a.spring.items():
                 K[base + d, base + d] += k
+                spring_rows.append((base + d, k))
             for d, m in a.mass.items():
                 M[base + d, base + d] += m
             for d, p in a.load.items():
@@ -172,7 +175,13 @@ class BeamModel:
                 if base + d in fixed and fixed[base + d] != v:
                     raise BeamModelError(f"conflicting prescribed values at x={a.x}")
                 fixed[base + d] = v
-        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed)
+        A = np.zeros((2 * L.size + len(spring_rows), n_dof))
+        rows = 2 * np.arange(L.size)
+        A[rows[:, None], idx] = elements.strain_factor(self.section.EI, L)[:, 0]
+        A[rows[:, None] + 1, idx] = elements.strain_factor(self.section.EI, L)[:, 1]
+        for r, (dof, k) in enumerate(spring_rows):
+            A[2 * L.size + r, dof] = math.sqrt(k)
+        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, A=A)
 
     # -- solutions ---------------------------------------------------------------------------
     def _dof_scale(self, nodes: np.ndarray) -> np.ndarray:
@@ -191,8 +200,11 @@ class BeamModel:
         rhs = asm.f[free] - asm.K[np.ix_(free, p)] @ u[p]
         d = self._dof_scale(asm.nodes)[free]
         try:
-            y = scipy.linalg.solve(asm.K[np.ix_(free, free)] * np.outer(d, d), rhs * d, assume_a="pos")
-        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:
+            with warnings.catch_warnings():
+                # a mechanism shows as an ill-conditioned (not always singular) matrix
+                warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
+                y = scipy.linalg.solve(asm.K[np.ix_(free, free)] * np.outer(d, d), rhs * d, assume_a="pos")
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError, scipy.linalg.LinAlgWarning) as exc:
             raise BeamModelError("the beam is not supported enough to carry load "
                                  "(stiffness matrix is singular)") from exc
         u[free] = y * d
@@ -219,22 +231,25 @@ class BeamModel:
                 continue
         else:
             raise BeamModelError("mass matrix is not positive definite")
-        lam = 1.0 / mu[::-1] - sigma
         phi = phi[:, ::-1] * d[:, None]
         phi /= np.sqrt(np.einsum("ij,ij->j", phi, asm.M[np.ix_(free, free)] @ phi))
         shapes = np.zeros((asm.K.shape[0], n_modes))
         shapes[free] = phi
-        omega = np.sqrt(np.clip(lam, 0.0, None))
+        # Rayleigh quotient with K = AᵀA, i.e. ω² = |Aφ|²/φᵀMφ (= |Aφ|², φ mass-normalised):
+        # free of the cancellation in φᵀKφ, it keeps the frequencies exact to ~1e-13 on fine
+        # meshes where the eigensolver's own values drift by (n_elements)⁴·eps.
+        omega = np.sqrt(np.sum((asm.A @ shapes) ** 2, axis=0))
         return ModalSolution(self, asm, omega, shapes)
 
 
 @dataclass
 class Assembly:
     nodes: np.ndarray
-    K: np.ndarray
-    M: np.ndarray
-    f: np.ndarray
-    fixed: dict[int, float]
+    K: np.ndarray              # stiffness, = AᵀA
+    M: np.ndarray              # consistent mass plus lumped masses
+    f: np.ndarray              # load vector
+    fixed: dict[int, float]    # prescribed DOF -> value
+    A: np.ndarray              # strain factor: |A u|² is twice the strain energy
 
 
 def _interpolate(model: BeamModel, nodes: np.ndarray, u: np.ndarray, x, derivative: int) -> np.ndarray:

@@ -147,6 +147,14 @@ class FEMethod:
 
 # --- bounds --------------------------------------------------------------------------------
 
+def _round_safe(x: float, up: bool, digits: int = 4) -> float:
+    """x to ``digits`` significant figures, rounded in the safe direction for advice."""
+    if x == 0 or not math.isfinite(x):
+        return x
+    scale = 10 ** (digits - 1 - math.floor(math.log10(abs(x))))
+    return (math.ceil if up else math.floor)(x * scale) / scale
+
+
 def _t_to_beta(t: float) -> float:
     return math.inf if t >= 1.0 else t / (1.0 - t)
 
@@ -258,13 +266,14 @@ def design_window(method, req: Requirements) -> DesignWindow:
         if b.value > hi:
             conflicts.append(f"{name} (beta >= {b.value:.4g}) conflicts with torque_max (beta <= {hi:.4g})")
             torque_needed = method.joint_torque(b.value, req)
-            advice.append(f"to admit beta = {b.value:.4g}: raise the torque limit to {torque_needed:.4g} N*m")
+            advice.append(f"to admit beta = {b.value:.4g}: raise the torque limit to "
+                          f"{_round_safe(torque_needed, up=True):g} N*m")
             # mismatch that would leave torque_limit at beta = b.value (Eq. (16) is linear in it)
             inertial = method.joint_torque(b.value, Requirements(**{**req.__dict__, "mismatch_abnormal": 0.0}))
             per_metre = abs(float(cf.mismatch_moment(b.value, 1.0, g.EI, g.length)))
             if inertial < req.torque_limit:
                 advice.append(f"or keep the abnormal mismatch below "
-                              f"{(req.torque_limit - inertial) / per_metre * 1e6:.4g} um")
+                              f"{_round_safe((req.torque_limit - inertial) / per_metre * 1e6, up=False):g} um")
             if name == "bandwidth_min":
                 advice.append(f"or accept a bandwidth of {method.fundamental_hz(hi):.4g} Hz (at beta = {hi:.4g})")
             else:
