@@ -14,6 +14,8 @@ import click
 import numpy as np
 
 from . import __version__
+from .beam import BeamModelError
+from .gantry.design import SolverError
 from .io.errors import InputError
 
 
@@ -22,8 +24,10 @@ def _beta(text: str, name: str = "--beta") -> float:
         v = float(text)
     except ValueError:
         raise InputError(f"{name}: not a number ({text!r})") from None
-    if math.isnan(v) or v < 0:
-        raise InputError(f"{name}: must be >= 0 (got {text})")
+    if math.isnan(v):
+        raise InputError(f"{name}: not a number ({text!r})")
+    if v < 0:
+        raise InputError(f"{name}: must be >= 0 (got {text!r})")
     return v
 
 
@@ -57,13 +61,16 @@ def design(file, out_dir, quiet):
     from .io.gantry_report import write_design_outputs
     from .gantry.study import run_design
 
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
     cfg, g, req = _load(file)
     progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
     study = run_design(g, req, cfg.analysis.design_beta, cfg.analysis.n_modes,
                        cfg.analysis.fe_elements, progress)
     ref = cfg.reference.model_dump() if cfg.reference else None
     data = study_to_dict(study, cfg.model_dump(), ref)
-    write_design_outputs(study, data, Path(out_dir), cfg, progress)
+    write_design_outputs(study, data, out, cfg, progress)
     click.echo(summary_table(study))
     click.echo(f"\nwrote {Path(out_dir) / 'design.json'}, report.md and figures")
 
@@ -145,16 +152,26 @@ def error(file, beta, positions, as_json):
     click.echo(f"max |e_F| = {np.max(worst) * 1e6:.3f} um: {verdict} the {req.head_error_limit * 1e6:g} um limit")
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 def main(argv=None) -> int:
     """Entry point: maps input errors to exit status 2 with a one-line message."""
     try:
         cli.main(args=argv, prog_name="flexmotion", standalone_mode=False)
     except InputError as exc:
-        click.echo(f"flexmotion: error: {exc}", err=True)
+        click.echo(f"flexmotion: error: {_one_line(exc)}", err=True)
         return 2
     except click.exceptions.UsageError as exc:
-        click.echo(f"flexmotion: error: {exc.format_message()}", err=True)
+        click.echo(f"flexmotion: error: {_one_line(exc.format_message())}", err=True)
         return 2
+    except BeamModelError as exc:
+        click.echo(f"flexmotion: solver failed: {_one_line(exc)}", err=True)
+        return 1
+    except SolverError as exc:
+        click.echo(f"flexmotion: solver failed: {_one_line(exc)}", err=True)
+        return 1
     except click.exceptions.Abort:
         click.echo("flexmotion: aborted", err=True)
         return 1

@@ -117,12 +117,19 @@ class BeamModel:
         return self
 
     # -- discretisation ----------------------------------------------------------------------
+    @property
+    def snap_distance(self) -> float:
+        """Attachments closer than this to a node share it [m]: a millionth of an element.
+        A nearer separate node would make a sliver element whose stiffness swamps the rest
+        (the static solve loses about |log10(sliver/element)|·3 digits)."""
+        return 1e-6 * self.length / self.n_elements
+
     def nodes(self) -> np.ndarray:
         """Node positions [m]: a uniform mesh with every attachment point made a node.
 
         A mesh node closer than a third of an element to an attachment is moved onto it rather
-        than a new node inserted, so no element is much shorter than the rest (a sliver
-        element would ruin the conditioning)."""
+        than a new node inserted, so no element is much shorter than the rest unless two
+        attachments (or one and a beam end) are themselves that close."""
         x = np.linspace(0.0, self.length, self.n_elements + 1)
         h = self.length / self.n_elements
         movable = np.ones(x.size, dtype=bool)
@@ -130,19 +137,17 @@ class BeamModel:
         extra = []
         for p in sorted({a.x for a in self._attachments}):
             i = int(np.argmin(np.abs(x - p)))
-            if abs(x[i] - p) <= 1e-9 * self.length:
+            if abs(x[i] - p) <= self.snap_distance:
                 movable[i] = False
             elif movable[i] and abs(x[i] - p) < h / 3:
                 x[i], movable[i] = p, False
-            else:
+            elif not extra or p - extra[-1] > self.snap_distance:
                 extra.append(p)
-        x = np.union1d(x, extra)
-        keep = np.concatenate([[True], np.diff(x) > 1e-9 * self.length])
-        return x[keep]
+        return np.union1d(x, extra)
 
     def _node_of(self, nodes: np.ndarray, x: float) -> int:
         i = int(np.argmin(np.abs(nodes - x)))
-        if abs(nodes[i] - x) > 1e-9 * self.length:
+        if abs(nodes[i] - x) > self.snap_distance:
             raise ValueError(f"no node at x={x}")
         return i
 
@@ -184,6 +189,17 @@ class BeamModel:
         return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, A=A)
 
     # -- solutions ---------------------------------------------------------------------------
+    def _check_supported(self) -> None:
+        """A beam carries load only if its rigid motions w = a + b x are restrained: translation
+        held at two points, or at one point together with a rotation."""
+        held = {W: set(), THETA: set()}
+        for a in self._attachments:
+            for d in set(a.fix) | set(a.spring):
+                held[d].add(round(a.x / self.length, 9))
+        if not (len(held[W]) >= 2 or (held[W] and held[THETA])):
+            raise BeamModelError("the beam is not supported enough to carry load: hold its "
+                                 "translation at two points, or translation and rotation at one")
+
     def _dof_scale(self, nodes: np.ndarray) -> np.ndarray:
         # Rotations scaled by the mean element length so that w and h·θ have like magnitudes:
         # without it the generalised eigenproblem loses ~5 digits on fine meshes.
@@ -198,15 +214,18 @@ class BeamModel:
         u = np.zeros(asm.K.shape[0])
         u[p] = [asm.fixed[i] for i in p]
         rhs = asm.f[free] - asm.K[np.ix_(free, p)] @ u[p]
-        d = self._dof_scale(asm.nodes)[free]
-        try:
-            with warnings.catch_warnings():
-                # a mechanism shows as an ill-conditioned (not always singular) matrix
-                warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
-                y = scipy.linalg.solve(asm.K[np.ix_(free, free)] * np.outer(d, d), rhs * d, assume_a="pos")
-        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError, scipy.linalg.LinAlgWarning) as exc:
-            raise BeamModelError("the beam is not supported enough to carry load "
-                                 "(stiffness matrix is singular)") from exc
+        self._check_supported()
+        Kf = asm.K[np.ix_(free, free)]
+        d = 1.0 / np.sqrt(np.diag(Kf))       # Jacobi scaling: sliver elements stay benign
+        Kf = Kf * np.outer(d, d)
+        with warnings.catch_warnings():
+            # a sliver element (an attachment a hair from a node) makes K ill-conditioned but
+            # not wrong: the residual below is the test of the solution, not rcond
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            y = scipy.linalg.solve(Kf, rhs * d, assume_a="sym")
+        residual = np.linalg.norm(Kf @ y - rhs * d) / max(np.linalg.norm(rhs * d), np.finfo(float).tiny)
+        if not np.all(np.isfinite(y)) or residual > 1e-8:
+            raise BeamModelError(f"static solve failed: relative residual {residual:.3g}")
         u[free] = y * d
         return StaticSolution(self, asm, u)
 
@@ -219,25 +238,18 @@ class BeamModel:
         d = self._dof_scale(asm.nodes)[free]
         Kf = asm.K[np.ix_(free, free)] * np.outer(d, d)
         Mf = asm.M[np.ix_(free, free)] * np.outer(d, d)
-        # Solve M φ = μ (K + σM) φ for the largest μ = 1/(ω² + σ): the lowest modes then carry
-        # an error relative to themselves, not to the highest mode (the direct K φ = ω² M φ
-        # loses about (n_elements)⁴·eps in the fundamental). σ > 0 only for an unsupported beam.
-        n = free.size
-        for sigma in (0.0, self.section.EI / (self.section.mass_per_length * self.length**4)):
-            try:
-                mu, phi = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n - n_modes, n - 1])
-                break
-            except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
-                continue
-        else:
-            raise BeamModelError("mass matrix is not positive definite")
-        phi = phi[:, ::-1] * d[:, None]
+        try:
+            _, phi = scipy.linalg.eigh(Kf, Mf, subset_by_index=[0, n_modes - 1])
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:
+            raise BeamModelError("mass matrix is not positive definite") from exc
+        phi = phi * d[:, None]
         phi /= np.sqrt(np.einsum("ij,ij->j", phi, asm.M[np.ix_(free, free)] @ phi))
         shapes = np.zeros((asm.K.shape[0], n_modes))
         shapes[free] = phi
-        # Rayleigh quotient with K = AᵀA, i.e. ω² = |Aφ|²/φᵀMφ (= |Aφ|², φ mass-normalised):
-        # free of the cancellation in φᵀKφ, it keeps the frequencies exact to ~1e-13 on fine
-        # meshes where the eigensolver's own values drift by (n_elements)⁴·eps.
+        # The eigensolver's values carry an error of about (n_elements)⁴·eps (the fundamental
+        # is tiny against the highest mode). The Rayleigh quotient of its vectors with K = AᵀA,
+        # ω² = |Aφ|² for mass-normalised φ, has no such cancellation and an error quadratic
+        # in the vector's: frequencies exact to ~1e-13 on fine meshes.
         omega = np.sqrt(np.sum((asm.A @ shapes) ** 2, axis=0))
         return ModalSolution(self, asm, omega, shapes)
 
@@ -294,7 +306,7 @@ class StaticSolution:
         if i in asm.fixed:
             return float(asm.K[i] @ self.u - asm.f[i])
         k = sum(a.spring.get(dof, 0.0) for a in self.model._attachments
-                if abs(a.x - x) <= 1e-9 * self.model.length)
+                if abs(a.x - x) <= self.model.snap_distance)
         return -k * float(self.u[i])
 
     def support_force(self, x: float) -> float:

@@ -159,6 +159,10 @@ def _t_to_beta(t: float) -> float:
     return math.inf if t >= 1.0 else t / (1.0 - t)
 
 
+class SolverError(RuntimeError):
+    """A bound search did not converge; the message gives the status and the residual."""
+
+
 @dataclass
 class Bound:
     """One bound on β. ``kind`` is 'lower' or 'upper'; ``value`` is the bound (0 or inf when the
@@ -171,6 +175,7 @@ class Bound:
     at_beta_0: float
     at_beta_inf: float
     unit: str
+    residual: float = 0.0   # |criterion(β) − limit| at the bound, in the criterion's unit
 
     @property
     def attainable(self) -> bool:
@@ -182,7 +187,8 @@ class Bound:
                 "unbounded": v is not None and math.isinf(v),
                 "attainable": self.attainable, "kind": self.kind,
                 "requirement": self.requirement, "unit": self.unit,
-                "at_beta_0": self.at_beta_0, "at_beta_inf": self.at_beta_inf}
+                "at_beta_0": self.at_beta_0, "at_beta_inf": self.at_beta_inf,
+                "residual": self.residual}
 
 
 def _bound(name, kind, requirement, unit, fun, limit, increasing, xtol=1e-12) -> Bound:
@@ -200,7 +206,14 @@ def _bound(name, kind, requirement, unit, fun, limit, increasing, xtol=1e-12) ->
     elif kind == "lower" and meets(g0):
         value = 0.0
     else:
-        value = _t_to_beta(brentq(g, 0.0, 1.0, xtol=xtol, rtol=4 * np.finfo(float).eps))
+        t, info = brentq(g, 0.0, 1.0, xtol=xtol, rtol=4 * np.finfo(float).eps, full_output=True,
+                         disp=False)
+        value = _t_to_beta(t)
+        residual = abs(g(t))
+        if not info.converged or residual > 1e-6 * abs(limit):
+            raise SolverError(f"{name}: root search {info.flag} after {info.iterations} iterations, "
+                              f"residual {residual:.3g} {unit} (criterion not monotone in beta?)")
+        return Bound(name, kind, requirement, value, at0, atinf, unit, residual)
     return Bound(name, kind, requirement, value, at0, atinf, unit)
 
 

@@ -174,16 +174,21 @@ def _describe(err: dict) -> str:
 def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
     """Validate a parsed TOML mapping; raise :class:`InputError` naming the first bad key."""
     try:
-        return GantryConfig.model_validate(data)
+        cfg = GantryConfig.model_validate(data)
     except ValidationError as exc:
         raise InputError(f"{source}: {_describe(exc.errors()[0])}") from None
+    try:
+        cfg.beam.to_section()   # the section's own geometry checks (wall thickness, ...)
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}") from None
+    return cfg
 
 
 def load_gantry_config(path: str | Path) -> GantryConfig:
     """Read and validate a gantry TOML file."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = path.read_bytes().decode("utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
     try:

@@ -40,7 +40,7 @@ def _figures(study):
 
 def write_design_outputs(study, data: dict, out_dir: Path, cfg, progress=None) -> None:
     """All files of a design run, or none of them."""
-    with OutputFolder(out_dir) as tmp:
+    with OutputFolder(out_dir, managed=("design.json", "report.md", *FIGURES)) as tmp:
         (tmp / "design.json").write_text(dumps(data) + "\n")
         made = []
         for name, build in _figures(study).items():
@@ -67,6 +67,10 @@ def _window_text(win) -> str:
     return f"**{_b(lo)} ≤ β ≤ {_b(hi)}** (lower end set by `{win.lower_set_by}`, upper by `{win.upper_set_by}`)"
 
 
+def _le(a, b) -> bool:
+    return a is not None and b is not None and a <= b
+
+
 def _comparison(study, ref) -> list[str]:
     """Where the corrected formulas and the FE model change the paper's conclusions, and why."""
     w = study.windows
@@ -85,9 +89,11 @@ def _comparison(study, ref) -> list[str]:
             f"{' (the paper read its value off Fig. 4)' if close(cfb['bandwidth_min'].value, bw) else ''}. "
             f"But Eq. (1) is Harris's empirical ratio for a *bare* beam (within 2.4 % of the exact ratio for n = 1); "
             f"the exact ratio gives β ≥ {_b(ex)}, and the FE model, in which the {study.gantry.head_mass:g} kg head "
-            f"itself sits on the beam, gives β ≥ {_b(feb['bandwidth_min'].value)}. A heavy head makes the "
-            f"fundamental a mass-on-beam mode whose frequency depends less on the end springs than a bare "
-            f"beam's, so applying the bare-beam ratio to the with-head frequency is conservative here.")
+            f"itself sits on the beam, gives β ≥ {_b(feb['bandwidth_min'].value)}. With the head on the beam "
+            f"the fundamental is partly a mass-on-spring mode and its dependence on the end springs differs "
+            f"from a bare beam's, so the bare-beam ratio applied to the with-head frequency is "
+            + ("conservative here." if _le(feb['bandwidth_min'].value, cfb['bandwidth_min'].value)
+               else "unconservative here: use the FE bound."))
     he = ref.get("head_error_min")
     if he is not None:
         pr = w["printed_eq2"].bounds["head_error_min"]

@@ -35,10 +35,14 @@ def dumps(obj) -> str:
 
 class OutputFolder:
     """Collects files in a temporary folder beside ``target`` and moves them in only when the
-    whole run succeeded (``with`` block left without an exception): never half-written."""
+    whole run succeeded (``with`` block left without an exception): never half-written.
 
-    def __init__(self, target: str | Path):
+    ``managed`` names the files this kind of run writes; those of an earlier run that this run
+    did not write again are removed, so no stale figure survives next to a new report."""
+
+    def __init__(self, target: str | Path, managed: tuple[str, ...] = ()):
         self.target = Path(target)
+        self.managed = managed
 
     def __enter__(self) -> Path:
         parent = self.target.resolve().parent
@@ -50,6 +54,9 @@ class OutputFolder:
         try:
             if exc_type is None:
                 self.target.mkdir(parents=True, exist_ok=True)
+                written = {f.name for f in self._tmp.iterdir()}
+                for name in set(self.managed) - written:
+                    (self.target / name).unlink(missing_ok=True)
                 for f in self._tmp.iterdir():
                     dest = self.target / f.name
                     if dest.is_dir():
