@@ -68,8 +68,7 @@ def main():
         cf.worst_head_error(x, b, e, w_a, P_a, g.length, g.EI)
     t_scalar = (time.perf_counter() - t0) / len(sample) * n * n
     t0 = time.perf_counter()
-    fe_vals = [max(abs(fe.head_displacement(g.beam, b, x, w_a, P_a, e1, e2))
-                   for e1, e2 in ((-e, 0.0), (0.0, -e), (e, 0.0), (0.0, e))) for b, x in sample]
+    fe_vals = [fe.worst_head_error(g.beam, b, x, e, w_a, P_a) for b, x in sample]
     t_fe_map = (time.perf_counter() - t0) / len(sample) * n * n
     cf_vals = [float(cf.worst_head_error(x, b, e, w_a, P_a, g.length, g.EI)) for b, x in sample]
     dev = np.max(np.abs(np.array(fe_vals) - cf_vals) / np.array(cf_vals))

@@ -24,6 +24,7 @@ def residual(loads, car, res):
     rz1, rz2 = res.R_LMz
     F = res.F_By
     friction = car.mu * (abs(rx1) + abs(rx2) + abs(rz1) + abs(rz2) + car.K_c * abs(res.M_LM))
+    assert res.friction == pytest.approx(friction, rel=1e-12)
     return np.array([
         F - loads.R_a - friction,                                   # drive, Eqs. (18)-(20)
         rx1 * car.d - (loads.M_a + car.e * F),                      # yaw

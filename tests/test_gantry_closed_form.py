@@ -162,3 +162,10 @@ def test_functions_broadcast_over_beta_and_xi():
     assert cf.head_error(x, b, 1e-6, 0, W_A, P_A, L, EI).shape == (3, 5)
     assert cf.joint_torque(x, b, W_A, P_A, 1e-4, EI, L).shape == (3, 5)
     assert cf.spring_beam_eigenvalue(b, 2).shape == (3, 1)
+
+
+def test_head_position_eq6_and_mismatch_eq17():
+    g = np.array([0.1, 0.2])
+    e = cf.head_error(0.3, 1.0, 1e-6, -2e-6, W_A, P_A, L, EI)
+    assert np.allclose(cf.head_position(g, 0.3, 1.0, 1e-6, -2e-6, W_A, P_A, L, EI), g + e, rtol=0, atol=1e-18)
+    assert float(cf.servo_mismatch(0.100, 0.1002)) == pytest.approx(2e-4)

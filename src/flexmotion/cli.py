@@ -134,8 +134,7 @@ def error(file, beta, positions, as_json):
     worst = cf.worst_head_error(xi, b, req.sync_error_normal, w_a, P_a, g.length, g.EI)
     rot = cf.rotational_error(xi, b, 0.0, req.sync_error_normal, g.length)
     e = req.sync_error_normal
-    worst_fe = [max(abs(fe.head_displacement(g.beam, b, float(x), w_a, P_a, e1, e2))
-                    for e1, e2 in ((-e, 0.0), (0.0, -e), (e, 0.0), (0.0, e))) for x in xi]
+    worst_fe = [fe.worst_head_error(g.beam, b, float(x), e, w_a, P_a) for x in xi]
     data = {"beta": b, "xi": xi, "delta_1": d1, "delta_2": d2, "inertial_deflection_m": dm,
             "worst_head_error_m": worst, "worst_head_error_fe_m": worst_fe,
             "rotation_at_sync_error_rad": rot, "sync_error_m": e, "acceleration_m_s2": req.acceleration,

@@ -85,6 +85,11 @@ def roll_split(M_g: float, car: Carriage) -> tuple[float, float]:
     return M_LM, (M_g - M_LM) / car.e if car.e else 0.0
 
 
+def friction_force(R_LMx, R_LMz, M_LM: float, car: Carriage) -> float:
+    """LM-guide friction, Eqs. (18)–(19): R_LMF = μ(Σ|R_LMx| + Σ|R_LMz| + F_LM), F_LM = K_c M_LM [N]."""
+    return car.mu * (sum(abs(r) for r in R_LMx) + sum(abs(r) for r in R_LMz) + car.K_c * abs(M_LM))
+
+
 def self_locking_denominators(car: Carriage) -> tuple[float, float]:
     """Eq. (23): the denominators d − 2eμ (case i) and d − 2(e−s)μ (case ii) [m]; the drive
     self-locks as either reaches zero."""
@@ -143,7 +148,8 @@ def solve_driving_force(loads: CarriageLoads, car: Carriage, warn: bool = True) 
                             F_Bz, M_LM, math.inf, 0.0, True)
     F, denom, s1, s2, rx, rz1, rz2 = best
     case = {(1, 1): "i", (-1, 1): "ii", (1, -1): "ii-mirror", (-1, -1): "both-lifted"}[(s1, s2)]
-    return DrivingForce(F, case, (rx, -rx), (rz1, rz2), F_Bz, M_LM, F - loads.R_a, denom, False)
+    friction = friction_force((rx, -rx), (rz1, rz2), M_LM, car)
+    return DrivingForce(F, case, (rx, -rx), (rz1, rz2), F_Bz, M_LM, friction, denom, False)
 
 
 def driving_force_difference(xi, beta, alpha, car: Carriage, length: float, P_g: float):

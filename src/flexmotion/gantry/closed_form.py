@@ -112,6 +112,19 @@ def natural_frequency(beta, EI: float, mass_per_length: float, length: float, n:
 
 # --- Section 4: head position error ----------------------------------------------------------
 
+def _deflection_terms(xi, beta, w_a, P_a, length, EI, head_power: int):
+    """Beam and head terms of Eq. (2); ``head_power`` is the power of ξ(1−ξ) in the head
+    term: 2 is correct, 1 is what the paper prints."""
+    xi, beta = np.asarray(xi, float), _b(beta)
+    p = xi * (1 - xi)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv13 = np.where(np.isinf(beta), 0.0, 1.0 / (1 + 3 * beta))
+        r56 = np.where(np.isinf(beta), 1.0, (5 + 6 * beta) / (2 + 6 * beta))
+    beam = w_a * length**4 / (24 * EI) * p * (inv13 + p)
+    head = P_a * length**3 / (3 * EI) * p**head_power * (1 - _ratio(beta) * (r56 - p))
+    return -(beam + head)
+
+
 def inertial_deflection(xi, beta, w_a: float, P_a: float, length: float, EI: float):
     """Quasi-static deflection at the head under the inertia loads, corrected Eq. (2) [m]:
 
@@ -121,27 +134,13 @@ def inertial_deflection(xi, beta, w_a: float, P_a: float, length: float, EI: flo
     The printed Eq. (2) has ξ(1−ξ) instead of ξ²(1−ξ)² in the head term (erratum E3); it is
     kept as :func:`inertial_deflection_printed`. w_a = m·a [N/m], P_a = M·a [N].
     """
-    xi, beta = np.asarray(xi, float), _b(beta)
-    p = xi * (1 - xi)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv13 = np.where(np.isinf(beta), 0.0, 1.0 / (1 + 3 * beta))
-        r56 = np.where(np.isinf(beta), 1.0, (5 + 6 * beta) / (2 + 6 * beta))
-    beam = w_a * length**4 / (24 * EI) * p * (inv13 + p)
-    head = P_a * length**3 / (3 * EI) * p**2 * (1 - _ratio(beta) * (r56 - p))
-    return -(beam + head)
+    return _deflection_terms(xi, beta, w_a, P_a, length, EI, head_power=2)
 
 
 def inertial_deflection_printed(xi, beta, w_a: float, P_a: float, length: float, EI: float):
     """Eq. (2) exactly as printed (head term with ξ(1−ξ) to the first power). Wrong; kept only
     to redraw the paper's Fig. 11 and to show the size of erratum E3."""
-    xi, beta = np.asarray(xi, float), _b(beta)
-    p = xi * (1 - xi)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv13 = np.where(np.isinf(beta), 0.0, 1.0 / (1 + 3 * beta))
-        r56 = np.where(np.isinf(beta), 1.0, (5 + 6 * beta) / (2 + 6 * beta))
-    beam = w_a * length**4 / (24 * EI) * p * (inv13 + p)
-    head = 2 * P_a * length**3 / (6 * EI) * p * (1 - _ratio(beta) * (r56 - p))
-    return -(beam + head)
+    return _deflection_terms(xi, beta, w_a, P_a, length, EI, head_power=1)
 
 
 def influence_functions(xi, beta):
@@ -162,6 +161,11 @@ def head_error(xi, beta, e1, e2, w_a: float, P_a: float, length: float, EI: floa
     """
     d1, d2 = influence_functions(xi, beta)
     return d1 * e1 + d2 * e2 + inertial_deflection(xi, beta, w_a, P_a, length, EI)
+
+
+def head_position(command, xi, beta, e1, e2, w_a: float, P_a: float, length: float, EI: float):
+    """Actual head position in y, Eq. (6): H = g + e_F [m], g the commanded position [m]."""
+    return np.asarray(command, float) + head_error(xi, beta, e1, e2, w_a, P_a, length, EI)
 
 
 def rotational_error(xi, beta, e1, e2, length: float):
@@ -238,6 +242,11 @@ def inertial_reactions(xi, beta, w_a: float, P_a: float, length: float):
 def torsion_moment(P_g: float, P_a: float, eps_y: float, eps_z: float):
     """x-moment from the head's offset from the shear centre, Eq. (15): M_t = ε_y P_g + ε_z P_a [N·m]."""
     return eps_y * P_g + eps_z * P_a
+
+
+def servo_mismatch(g1, g2):
+    """Mismatch between the two joints, Eq. (17): δ_y = g₂ − g₁ [m]."""
+    return np.asarray(g2, float) - np.asarray(g1, float)
 
 
 def mismatch_moment(beta, delta_y, EI: float, length: float):

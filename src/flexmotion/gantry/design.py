@@ -11,6 +11,7 @@ side by side on the same gantry.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -124,13 +125,7 @@ class FEMethod:
     def head_error(self, beta: float, req: Requirements) -> float:
         g = self.gantry
         w_a, P_a = g.inertia_loads(req.acceleration)
-        e = req.sync_error_normal
-
-        def fun(xi):
-            # one end delayed by e (either end, either sign), the other on command
-            cases = [(-e, 0.0), (0.0, -e), (e, 0.0), (0.0, e)]
-            return max(abs(fe.head_displacement(g.beam, beta, xi, w_a, P_a, e1, e2)) for e1, e2 in cases)
-
+        fun = lambda xi: fe.worst_head_error(g.beam, beta, xi, req.sync_error_normal, w_a, P_a)
         return _worst_over_travel(fun, g, True, self.n_grid, False)[0]
 
     def joint_torque(self, beta: float, req: Requirements) -> float:
@@ -282,7 +277,7 @@ def design_window(method, req: Requirements) -> DesignWindow:
             advice.append(f"to admit beta = {b.value:.4g}: raise the torque limit to "
                           f"{_round_safe(torque_needed, up=True):g} N*m")
             # mismatch that would leave torque_limit at beta = b.value (Eq. (16) is linear in it)
-            inertial = method.joint_torque(b.value, Requirements(**{**req.__dict__, "mismatch_abnormal": 0.0}))
+            inertial = method.joint_torque(b.value, dataclasses.replace(req, mismatch_abnormal=0.0))
             per_metre = abs(float(cf.mismatch_moment(b.value, 1.0, g.EI, g.length)))
             if inertial < req.torque_limit:
                 advice.append(f"or keep the abnormal mismatch below "

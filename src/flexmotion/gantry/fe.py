@@ -63,6 +63,14 @@ def head_displacement(beam, beta, xi, w=0.0, P=0.0, e1=0.0, e2=0.0, n_elements=S
     return float(static_solution(beam, beta, xi, w, P, e1, e2, n_elements).deflection(xi * beam.length)[0])
 
 
+def worst_head_error(beam, beta, xi, sync_error, w=0.0, P=0.0, n_elements=STATIC_ELEMENTS):
+    """FE counterpart of :func:`closed_form.worst_head_error` [m]: |e_F| with one end delayed
+    (or ahead) by the synchronous error and the other on command, the worst of the four."""
+    e = sync_error
+    return max(abs(head_displacement(beam, beta, xi, w, P, e1, e2, n_elements))
+               for e1, e2 in ((-e, 0.0), (0.0, -e), (e, 0.0), (0.0, e)))
+
+
 def head_rotation(beam, beta, xi, e1=0.0, e2=0.0, w=0.0, P=0.0, n_elements=STATIC_ELEMENTS):
     """FE beam slope at the head [rad] (counterpart of the rotational error, Fig. 6)."""
     return float(static_solution(beam, beta, xi, w, P, e1, e2, n_elements).slope(xi * beam.length)[0])
