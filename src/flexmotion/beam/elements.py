@@ -11,28 +11,33 @@ from __future__ import annotations
 import numpy as np
 
 
+# Element matrices split by powers of the element length L, so that a whole mesh is one
+# broadcast: k = EI Σ_p K_p L^(p−3), m = m_l Σ_p M_p L^(p+1).
+_K_BY_POWER = (
+    np.array([[12, 0, -12, 0], [0, 0, 0, 0], [-12, 0, 12, 0], [0, 0, 0, 0]], float),   # L⁰
+    np.array([[0, 6, 0, 6], [6, 0, -6, 0], [0, -6, 0, -6], [6, 0, -6, 0]], float),     # L¹
+    np.array([[0, 0, 0, 0], [0, 4, 0, 2], [0, 0, 0, 0], [0, 2, 0, 4]], float),         # L²
+)
+_M_BY_POWER = (
+    np.array([[156, 0, 54, 0], [0, 0, 0, 0], [54, 0, 156, 0], [0, 0, 0, 0]], float) / 420,
+    np.array([[0, 22, 0, -13], [22, 0, 13, 0], [0, 13, 0, -22], [-13, 0, -22, 0]], float) / 420,
+    np.array([[0, 0, 0, 0], [0, 4, 0, -3], [0, 0, 0, 0], [0, -3, 0, 4]], float) / 420,
+)
+
+
+def _by_power(parts, L: np.ndarray, shift: int) -> np.ndarray:
+    L = np.atleast_1d(np.asarray(L, dtype=float))[:, None, None]
+    return sum(P * L ** (p + shift) for p, P in enumerate(parts))
+
+
 def stiffness(EI: float, L: np.ndarray) -> np.ndarray:
     """Element stiffness matrices EI/L³ [[12, 6L, -12, 6L], ...], shape (n, 4, 4) [N/m, N, N·m]."""
-    L = np.atleast_1d(np.asarray(L, dtype=float))
-    k = np.empty((L.size, 4, 4))
-    L2 = L * L
-    k[:, 0] = np.stack([12 + 0 * L, 6 * L, -12 + 0 * L, 6 * L], axis=1)
-    k[:, 1] = np.stack([6 * L, 4 * L2, -6 * L, 2 * L2], axis=1)
-    k[:, 2] = np.stack([-12 + 0 * L, -6 * L, 12 + 0 * L, -6 * L], axis=1)
-    k[:, 3] = np.stack([6 * L, 2 * L2, -6 * L, 4 * L2], axis=1)
-    return k * (EI / L**3)[:, None, None]
+    return EI * _by_power(_K_BY_POWER, L, -3)
 
 
 def consistent_mass(m: float, L: np.ndarray) -> np.ndarray:
     """Consistent mass matrices m L/420 [[156, 22L, 54, -13L], ...], shape (n, 4, 4) [kg, kg·m, kg·m²]."""
-    L = np.atleast_1d(np.asarray(L, dtype=float))
-    M = np.empty((L.size, 4, 4))
-    L2 = L * L
-    M[:, 0] = np.stack([156 + 0 * L, 22 * L, 54 + 0 * L, -13 * L], axis=1)
-    M[:, 1] = np.stack([22 * L, 4 * L2, 13 * L, -3 * L2], axis=1)
-    M[:, 2] = np.stack([54 + 0 * L, 13 * L, 156 + 0 * L, -22 * L], axis=1)
-    M[:, 3] = np.stack([-13 * L, -3 * L2, -22 * L, 4 * L2], axis=1)
-    return M * (m * L / 420.0)[:, None, None]
+    return m * _by_power(_M_BY_POWER, L, 1)
 
 
 def uniform_load(q: float, L: np.ndarray) -> np.ndarray:

@@ -180,13 +180,20 @@ class BeamModel:
                 if base + d in fixed and fixed[base + d] != v:
                     raise BeamModelError(f"conflicting prescribed values at x={a.x}")
                 fixed[base + d] = v
-        A = np.zeros((2 * L.size + len(spring_rows), n_dof))
+        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, springs=spring_rows)
+
+    def strain_factor(self, asm: "Assembly") -> np.ndarray:
+        """A with K = AᵀA: element curvature rows and √k rows for the springs."""
+        L = np.diff(asm.nodes)
+        idx = 2 * np.arange(L.size)[:, None] + np.arange(4)[None, :]
+        A = np.zeros((2 * L.size + len(asm.springs), asm.K.shape[0]))
         rows = 2 * np.arange(L.size)
-        A[rows[:, None], idx] = elements.strain_factor(self.section.EI, L)[:, 0]
-        A[rows[:, None] + 1, idx] = elements.strain_factor(self.section.EI, L)[:, 1]
-        for r, (dof, k) in enumerate(spring_rows):
+        C = elements.strain_factor(self.section.EI, L)
+        A[rows[:, None], idx] = C[:, 0]
+        A[rows[:, None] + 1, idx] = C[:, 1]
+        for r, (dof, k) in enumerate(asm.springs):
             A[2 * L.size + r, dof] = math.sqrt(k)
-        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, A=A)
+        return A
 
     # -- solutions ---------------------------------------------------------------------------
     def _check_supported(self) -> None:
@@ -250,7 +257,7 @@ class BeamModel:
         # is tiny against the highest mode). The Rayleigh quotient of its vectors with K = AᵀA,
         # ω² = |Aφ|² for mass-normalised φ, has no such cancellation and an error quadratic
         # in the vector's: frequencies exact to ~1e-13 on fine meshes.
-        omega = np.sqrt(np.sum((asm.A @ shapes) ** 2, axis=0))
+        omega = np.sqrt(np.sum((self.strain_factor(asm) @ shapes) ** 2, axis=0))
         return ModalSolution(self, asm, omega, shapes)
 
 
@@ -261,7 +268,7 @@ class Assembly:
     M: np.ndarray              # consistent mass plus lumped masses
     f: np.ndarray              # load vector
     fixed: dict[int, float]    # prescribed DOF -> value
-    A: np.ndarray              # strain factor: |A u|² is twice the strain energy
+    springs: list[tuple[int, float]]  # (DOF, stiffness) of each spring to ground
 
 
 def _interpolate(model: BeamModel, nodes: np.ndarray, u: np.ndarray, x, derivative: int) -> np.ndarray:

@@ -112,15 +112,17 @@ class FEMethod:
 
     name = "fe"
 
-    def __init__(self, gantry: Gantry, n_grid: int = 41, modal_elements: int = fe.MODAL_ELEMENTS):
+    def __init__(self, gantry: Gantry, n_grid: int = 41, modal_elements: int = fe.MODAL_ELEMENTS,
+                 n_grid_modal: int = 21):
         self.gantry = gantry
         self.n_grid = n_grid
+        self.n_grid_modal = n_grid_modal   # the fundamental is smooth in ξ: a coarser grid
         self.modal_elements = modal_elements
 
     def fundamental_hz(self, beta: float) -> float:
         g = self.gantry
         fun = lambda xi: float(fe.frequencies(g.beam, beta, g.head_mass, xi, 1, self.modal_elements)[0])
-        return _worst_over_travel(fun, g, False, self.n_grid, False)[0]
+        return _worst_over_travel(fun, g, False, self.n_grid_modal, False)[0]
 
     def head_error(self, beta: float, req: Requirements) -> float:
         g = self.gantry
