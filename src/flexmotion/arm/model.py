@@ -1,0 +1,182 @@
+"""Equations of motion of a planar n-link flexible arm in the partitioned form of Kim & Lee,
+Eqs. (2.1)–(2.3), built symbolically with CasADi so that the same expressions serve fast
+simulation and (with exact derivatives) optimal control.
+
+Coordinates q = (q_r, q_e): joint angles q_r (N) and the links' modal coordinates q_e (M).
+Joint i+1 sits on link i's deflected tip and turns with its tip slope; q_r,i+1 is measured
+from link i's tip tangent. Link frames: origin p_i at joint i, angle
+θ_i = θ_{i−1} + φ′_{i−1}(l)ᵀ e_{i−1} + q_r,i. A point of link i at x is
+r = p_i + R(θ_i) (x + u_x(x), w(x)), with w = φᵀe and, when ``foreshortening`` is on,
+u_x = −½ eᵀH(x)e (the shortening of the link's projection as it bends; in the kinetic energy
+it brings the geometric (centrifugal) stiffening). Kinetic energy to second order in e, ė.
+
+Lagrange's equations give M(q) q̈ + f(q, q̇) = (τ, 0) with
+    f = (∂(Mq̇)/∂q) q̇ − ∂T/∂q + ∂V/∂q + (0, B_ee q̇_e),   V = ½ q_eᵀK_ee q_e − Σ m g·r,
+which is (2.1)–(2.2) with M_rr, M_re, M_er, M_ee the blocks of M and f_r, f_e the parts of f.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .links import LinkModes, LinkSpec, outboard_load, reduce_link
+
+
+@dataclass(frozen=True)
+class ArmOptions:
+    basis: str = "loaded"            # link mode basis: "loaded" or "cantilever"
+    foreshortening: bool = True      # second-order geometric terms (and stiffening)
+    gravity: tuple[float, float] = (0.0, 0.0)   # m/s² in the plane of motion
+    damping_ratio: float = 0.0       # modal damping ratio of every kept mode, or
+    rayleigh: tuple[float, float] | None = None  # (α, β): B_ee = α M_ee(0) + β K_ee
+
+
+def _rot(theta):
+    c, s = ca.cos(theta), ca.sin(theta)
+    return ca.vertcat(ca.horzcat(c, -s), ca.horzcat(s, c))
+
+
+class ArmModel:
+    """The arm's equations of motion as CasADi functions (SX, expanded)."""
+
+    def __init__(self, links: list[LinkSpec], options: ArmOptions = ArmOptions()):
+        if not links:
+            raise ValueError("an arm needs at least one link")
+        self.links = list(links)
+        self.options = options
+        self.reduced: list[LinkModes] = [
+            reduce_link(spec, options.basis, outboard_load(self.links, i)) for i, spec in enumerate(self.links)]
+        self.n_joints = len(links)
+        self.n_modes = [lm.shapes.shape[1] for lm in self.reduced]
+        self.n_elastic = sum(self.n_modes)
+        self.n = self.n_joints + self.n_elastic
+        self._build()
+
+    # -- symbolic construction ---------------------------------------------------------------
+    def _build(self) -> None:
+        N, n = self.n_joints, self.n
+        q = ca.SX.sym("q", n)
+        qd = ca.SX.sym("qd", n)
+        qr, qe = q[:N], q[N:]
+        g = ca.DM(self.options.gravity)
+        fs = self.options.foreshortening
+        T = 0
+        V = 0
+        p = ca.SX.zeros(2)
+        theta = 0
+        offset = 0
+        K_blocks, frames = [], []
+        for i, lm in enumerate(self.reduced):
+            nm = self.n_modes[i]
+            e = qe[offset:offset + nm]
+            ed = qd[N + offset:N + offset + nm]
+            offset += nm
+            theta = theta + qr[i]
+            R = _rot(theta)
+            J = ca.DM([[0, -1], [1, 0]])
+            pd = ca.jtimes(p, q, qd)
+            thd = ca.jtimes(theta, q, qd)
+            spec = lm.spec
+            # ∫μρ, ∫μ|ρ|², ∫μρ̇ over the link (tip mass included); second order in e
+            S = ca.vertcat(lm.s - (0.5 * ca.mtimes([e.T, lm.G1, e]) if fs else 0), ca.dot(lm.v, e))
+            I = lm.I0 + ca.mtimes([e.T, lm.Mphi, e]) - (ca.mtimes([e.T, lm.G2, e]) if fs else 0)
+            Sd = ca.vertcat(-ca.mtimes([e.T, lm.G1, ed]) if fs else 0, ca.dot(lm.v, ed))
+            T += 0.5 * lm.m * ca.dot(pd, pd) + 0.5 * thd**2 * I + 0.5 * ca.mtimes([ed.T, lm.Mphi, ed])
+            T += thd * ca.dot(pd, ca.mtimes([R, J, S])) + ca.dot(pd, ca.mtimes(R, Sd)) + thd * ca.dot(lm.xv, ed)
+            # hub at the joint, rotating with the link; tip inertia with the tip section
+            T += 0.5 * spec.hub_mass * ca.dot(pd, pd) + 0.5 * spec.hub_inertia * thd**2
+            T += 0.5 * spec.tip_inertia * (thd + ca.dot(lm.tip_slope, ed)) ** 2
+            V += -ca.dot(g, (lm.m + spec.hub_mass) * p + ca.mtimes(R, S))
+            V += 0.5 * ca.mtimes([e.T, lm.K, e])
+            K_blocks.append(lm.K)
+            frames.append((p, theta))
+            tip_local = ca.vertcat(spec.length - (0.5 * ca.mtimes([e.T, lm.H_l, e]) if fs else 0),
+                                   ca.dot(lm.tip_deflection, e))
+            p = p + ca.mtimes(R, tip_local)
+            theta = theta + ca.dot(lm.tip_slope, e)
+        tip = p
+        M = ca.hessian(T, qd)[0]
+        Mqd = ca.mtimes(M, qd)
+        K_ee = np.zeros((self.n_elastic, self.n_elastic))
+        o = 0
+        for Kb in K_blocks:
+            k = Kb.shape[0]
+            K_ee[o:o + k, o:o + k] = Kb
+            o += k
+        self.K_ee = K_ee
+        M0 = ca.Function("M0", [q], [M])(np.zeros(n)).full()
+        self.B_ee = self._damping(M0[N:, N:], K_ee)
+        f = ca.mtimes(ca.jacobian(Mqd, q), qd) - ca.gradient(T, q) + ca.gradient(V, q)
+        f = f + ca.vertcat(ca.SX.zeros(N), ca.mtimes(ca.DM(self.B_ee), qd[N:]))
+        tau = ca.SX.sym("tau", N)
+        Q = ca.vertcat(tau, ca.SX.zeros(self.n_elastic))
+        qdd = ca.solve(M, Q - f)
+        Jtip = ca.jacobian(tip, q)
+        gamma = ca.mtimes(ca.jacobian(ca.mtimes(Jtip, qd), q), qd)
+        x = ca.vertcat(q, qd)
+        xdot = ca.vertcat(qd, qdd)
+        self.q_sym, self.qd_sym, self.tau_sym = q, qd, tau
+        self.mass_matrix = ca.Function("mass_matrix", [q], [M])
+        self.bias = ca.Function("bias", [q, qd], [f])                      # f_r, f_e of (2.1)-(2.2)
+        self.forward = ca.Function("forward", [q, qd, tau], [qdd])
+        qdd_s = ca.SX.sym("qdd", n)
+        self.inverse = ca.Function("inverse", [q, qd, qdd_s], [(ca.mtimes(M, qdd_s) + f)[:N]])
+        self.rhs = ca.Function("rhs", [x, tau], [xdot])
+        self.rhs_jac = ca.Function("rhs_jac", [x, tau], [ca.jacobian(xdot, x)])
+        self.tip = ca.Function("tip", [q], [tip])                          # φ(q) of (2.3)
+        self.tip_jacobian = ca.Function("tip_jacobian", [q], [Jtip[:, :N], Jtip[:, N:]])  # φ_r, φ_e
+        self.gamma = ca.Function("gamma", [q, qd], [gamma])                # γ of (2.3)
+        self.energy = ca.Function("energy", [q, qd], [T, V])
+        self.frames = ca.Function("frames", [q], [ca.horzcat(*[ca.vertcat(pp, th) for pp, th in frames], ca.vertcat(tip, theta))])
+        self.elastic_force = ca.Function("elastic_force", [q], [ca.gradient(V, q)])
+
+    def _damping(self, M_ee: np.ndarray, K_ee: np.ndarray) -> np.ndarray:
+        opt = self.options
+        if opt.rayleigh is not None:
+            a, b = opt.rayleigh
+            return a * M_ee + b * K_ee
+        if opt.damping_ratio == 0:
+            return np.zeros_like(K_ee)
+        # modal damping: B = M Φ diag(2ζω) Φᵀ M with Φ the mass-normalised modes of (K, M)
+        lam, Phi = _eig_pairs(K_ee, M_ee)
+        D = np.diag(2 * opt.damping_ratio * np.sqrt(np.clip(lam, 0, None)))
+        return M_ee @ Phi @ D @ Phi.T @ M_ee
+
+    # -- numeric helpers ------------------------------------------------------------------------
+    def split(self, q):
+        q = np.asarray(q, float)
+        return q[:self.n_joints], q[self.n_joints:]
+
+    def static_equilibrium(self, q_r, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
+        """q_e with f_e(q_r, q_e, 0, 0) = 0 (Eq. (2.6)) by Newton's method [m]."""
+        N = self.n_joints
+        qe = np.zeros(self.n_elastic)
+        for _ in range(max_iter):
+            q = np.concatenate([q_r, qe])
+            fe = self.elastic_force(q).full().ravel()[N:]
+            if np.linalg.norm(fe) <= tol * max(1.0, np.linalg.norm(self.K_ee @ qe)):
+                return qe
+            Kt = _elastic_tangent(self)(q).full()[N:, N:]
+            qe = qe - np.linalg.solve(Kt, fe)
+        raise RuntimeError(f"static equilibrium did not converge: residual {np.linalg.norm(fe):.3g}")
+
+
+def _eig_pairs(K, M):
+    import scipy.linalg
+    return scipy.linalg.eigh(K, M)
+
+
+_TANGENT_CACHE: dict[int, ca.Function] = {}
+
+
+def _elastic_tangent(model: ArmModel) -> ca.Function:
+    key = id(model)
+    if key not in _TANGENT_CACHE:
+        q = model.q_sym
+        grad = model.elastic_force(q)
+        _TANGENT_CACHE[key] = ca.Function("Kt", [q], [ca.jacobian(grad, q)])
+    return _TANGENT_CACHE[key]

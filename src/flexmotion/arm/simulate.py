@@ -1,0 +1,84 @@
+"""Forward simulation of the flexible arm under given joint torques.
+
+The equations of motion are integrated by SUNDIALS CVODES (variable-order BDF with error
+control, exact Jacobian from CasADi), which copes with the stiff high modes; torques are a
+piecewise-linear function of time held after their last sample.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .model import ArmModel
+
+
+class SimulationError(RuntimeError):
+    """The integrator failed; the message says where and why."""
+
+
+@dataclass
+class SimResult:
+    t: np.ndarray           # s
+    q: np.ndarray           # (n_t, n): joint angles [rad] then modal coordinates [m]
+    qd: np.ndarray          # (n_t, n)
+    tip: np.ndarray         # (n_t, 2) end-effector position [m]
+    n_joints: int
+    wall_time_s: float = 0.0
+    stats: dict = field(default_factory=dict)
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        """Header and data of sim.csv: t, q1..qN, dq1..dqN, e1..eM, tip_x, tip_y."""
+        N = self.n_joints
+        M = self.q.shape[1] - N
+        head = (["t"] + [f"q{i + 1}" for i in range(N)] + [f"dq{i + 1}" for i in range(N)]
+                + [f"e{k + 1}" for k in range(M)] + ["tip_x", "tip_y"])
+        data = np.column_stack([self.t, self.q[:, :N], self.qd[:, :N], self.q[:, N:], self.tip])
+        return head, data
+
+
+def torque_function(t_samples: np.ndarray, tau_samples: np.ndarray) -> ca.Function:
+    """τ(t): linear between samples, constant before the first and after the last [N·m]."""
+    t_samples = np.asarray(t_samples, float)
+    tau_samples = np.atleast_2d(np.asarray(tau_samples, float))
+    t = ca.SX.sym("t")
+    if t_samples.size == 1:
+        return ca.Function("tau", [t], [ca.DM(tau_samples[0])])
+    tc = ca.fmin(ca.fmax(t, t_samples[0]), t_samples[-1])
+    cols = []
+    for j in range(tau_samples.shape[1]):
+        f = ca.interpolant(f"tau{j}", "linear", [t_samples.tolist()], tau_samples[:, j].tolist())
+        cols.append(f(tc))
+    return ca.Function("tau", [t], [ca.vertcat(*cols)])
+
+
+def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
+             rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None) -> SimResult:
+    """Start at rest in static equilibrium at the joint angles ``q0_r`` (Eq. (2.6)) unless
+    ``qe0``/``qd0`` are given; return the states on a grid of step ``dt_out`` up to ``t_end``."""
+    N, n = model.n_joints, model.n
+    q0_r = np.asarray(q0_r, float)
+    qe = model.static_equilibrium(q0_r) if qe0 is None else np.asarray(qe0, float)
+    x0 = np.concatenate([q0_r, qe, np.zeros(n) if qd0 is None else np.asarray(qd0, float)])
+    grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    grid[-1] = min(grid[-1], t_end) if grid.size > 1 else grid[-1]
+    tau = torque_function(t_samples, tau_samples)
+    x = ca.SX.sym("x", 2 * n)
+    t = ca.SX.sym("t")
+    dae = {"x": x, "t": t, "ode": model.rhs(x, tau(t))}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+    F = ca.integrator("arm", "cvodes", dae, 0.0, grid[1:].tolist(), opts)
+    t0 = time.perf_counter()
+    try:
+        out = F(x0=x0)
+    except RuntimeError as exc:
+        raise SimulationError(f"integration failed ({exc})") from None
+    wall = time.perf_counter() - t0
+    X = np.column_stack([x0, out["xf"].full()]).T
+    q, qd = X[:, :n], X[:, n:]
+    tips = model.tip.map(q.shape[0])(q.T).full().T
+    return SimResult(grid, q, qd, tips, N, wall, {k: v for k, v in F.stats().items()
+                                                   if isinstance(v, (int, float, bool))})
