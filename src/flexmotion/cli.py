@@ -151,6 +151,109 @@ def error(file, beta, positions, as_json):
     click.echo(f"max |e_F| = {np.max(worst) * 1e6:.3f} um: {verdict} the {req.head_error_limit * 1e6:g} um limit")
 
 
+@cli.group()
+def arm():
+    """Planar n-link flexible arm (Kim & Lee): model and forward simulation."""
+
+
+def _load_arm(path: str):
+    from .arm.model import ArmModel
+    from .io.arm_config import load_arm_config
+    cfg = load_arm_config(path)
+    return cfg, ArmModel(cfg.link_specs(), cfg.options())
+
+
+def _angles(text: str, n: int, name: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"{name}: not a comma-separated list of numbers ({text!r})") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{name}: need {n} finite angles, got {text!r}")
+    return vals
+
+
+def _positive_option(value, name: str) -> float | None:
+    if value is None:
+        return None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{name}: must be > 0 (got {value!r})")
+    return float(value)
+
+
+@arm.command("rigid-torques")
+@click.argument("file")
+@click.option("--out", "out_file", required=True, help="CSV to write: t, tau1..tauN")
+def rigid_torques_cmd(file, out_file):
+    """Rigid-model inverse-dynamics torques for the file's [move] (Eqs. 3.1, 4.1-4.4)."""
+    from .arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques, straight_line
+    from .io.writers import write_csv
+
+    cfg, model = _load_arm(file)
+    if cfg.move is None:
+        raise InputError(f"{file}: move: required for rigid-torques")
+    mv = cfg.move
+    t = np.arange(0.0, mv.t0 + mv.duration + mv.t_after + 0.5 * mv.dt, mv.dt)
+    x, xd, xdd = straight_line(t, mv.start, mv.end, mv.t0, mv.duration)
+    guess = mv.elbow_guess or [0.0] * model.n_joints
+    try:
+        q, qd, qdd = rigid_joint_trajectory(model, t, x, xd, xdd, guess)
+    except ReachError as exc:
+        raise InputError(f"{file}: move: {exc}") from None
+    tau = rigid_torques(model, q, qd, qdd)
+    head = ["t"] + [f"tau{i + 1}" for i in range(model.n_joints)]
+    write_csv(out_file, head, np.column_stack([t, tau]))
+    click.echo(f"wrote {out_file}: {t.size} samples, max |tau| = "
+               + ", ".join(f"{v:.3f}" for v in np.abs(tau).max(axis=0)) + " N*m")
+
+
+@arm.command()
+@click.argument("file")
+@click.option("--torques", "torque_file", required=True, help="CSV with columns t, tau1..tauN")
+@click.option("--out", "out_dir", required=True, help="folder for sim.csv and the figure")
+@click.option("--q0", default=None, help="initial joint angles, comma-separated [rad]")
+@click.option("--t-end", "t_end", type=float, default=None, help="end time [s] (default: last torque sample)")
+@click.option("--dt-out", "dt_out", type=float, default=0.005, show_default=True, help="output step [s]")
+def simulate(file, torque_file, out_dir, q0, t_end, dt_out):
+    """Forward simulation from rest in static equilibrium under the given torques."""
+    from .arm.simulate import SimulationError, simulate as run
+    from .arm.trajectory import ReachError, rigid_ik
+    from .io.arm_config import load_torques
+    from .io.writers import OutputFolder, dumps, write_csv
+    from .plots.arm import simulation_figure
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    cfg, model = _load_arm(file)
+    t_s, tau_s = load_torques(torque_file, model.n_joints)
+    t_end = _positive_option(t_end, "--t-end") or float(t_s[-1])
+    dt_out = _positive_option(dt_out, "--dt-out")
+    if q0 is not None:
+        q0_r = _angles(q0, model.n_joints, "--q0")
+    elif cfg.model.q0 is not None:
+        q0_r = list(cfg.model.q0)
+    elif cfg.move is not None:
+        try:
+            q0_r = rigid_ik(model, cfg.move.start, cfg.move.elbow_guess or [0.0] * model.n_joints).tolist()
+        except ReachError as exc:
+            raise InputError(f"{file}: move.start: {exc}") from None
+    else:
+        q0_r = [0.0] * model.n_joints
+    try:
+        res = run(model, t_s, tau_s, q0_r, t_end, dt_out)
+    except SimulationError as exc:
+        raise SolverError(f"simulation: {exc}") from None
+    head, data = res.columns()
+    with OutputFolder(out, managed=("sim.csv", "sim.png", "sim.json")) as tmp:
+        write_csv(tmp / "sim.csv", head, data)
+        simulation_figure(res, cfg.title).savefig(tmp / "sim.png", dpi=110)
+        (tmp / "sim.json").write_text(dumps({"wall_time_s": res.wall_time_s, "t_end_s": t_end,
+                                             "q0": q0_r, "tip_final_m": res.tip[-1], "stats": res.stats}) + "\n")
+    click.echo(f"simulated {t_end:g} s in {res.wall_time_s:.3f} s ({t_end / max(res.wall_time_s, 1e-9):.1f}x real time); "
+               f"wrote {out / 'sim.csv'} and sim.png")
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 

@@ -69,7 +69,11 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     x = ca.SX.sym("x", 2 * n)
     t = ca.SX.sym("t")
     dae = {"x": x, "t": t, "ode": model.rhs(x, tau(t))}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+    # A bounded step: from rest the error estimate is zero and CVODES would otherwise step
+    # straight over a torque pulse that starts later.
+    t_samples = np.asarray(t_samples, float)
+    h_max = min([dt_out] + ([float(np.min(np.diff(t_samples)))] if t_samples.size > 1 else []))
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "max_step_size": h_max}
     F = ca.integrator("arm", "cvodes", dae, 0.0, grid[1:].tolist(), opts)
     t0 = time.perf_counter()
     try:

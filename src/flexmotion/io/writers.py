@@ -29,6 +29,11 @@ def to_jsonable(obj):
     return obj
 
 
+def write_csv(path, header: list[str], data: np.ndarray) -> None:
+    """CSV with a header line; floats with 12 significant digits."""
+    np.savetxt(path, np.asarray(data, float), delimiter=",", header=",".join(header), comments="", fmt="%.12g")
+
+
 def dumps(obj) -> str:
     return json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
 

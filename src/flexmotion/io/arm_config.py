@@ -1,0 +1,157 @@
+"""TOML configuration of a flexible arm (one [[links]] table per link, the columns of Kim &
+Lee's Table 1) and the joint-torque CSV. SI units; unknown keys are errors."""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..arm.links import LinkSpec
+from ..arm.model import ArmOptions
+from .errors import InputError
+from .gantry_config import _describe
+
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class LinkConfig(_Strict):
+    length: Positive = Field(description="l [m]")
+    area: Positive = Field(description="A [m^2]")
+    second_moment: Positive = Field(description="I [m^4]")
+    density: Positive = Field(description="rho [kg/m^3]")
+    modulus: Positive = Field(description="E [Pa]")
+    hub_mass: NonNegative = 0.0
+    hub_inertia: NonNegative = 0.0
+    tip_mass: NonNegative = 0.0
+    tip_inertia: NonNegative = 0.0
+    elements: Annotated[int, Field(ge=1, le=500)] = 10
+    modes: Annotated[int, Field(ge=0)] = 1
+
+    @model_validator(mode="after")
+    def _modes(self):
+        if self.modes > 2 * self.elements:
+            raise ValueError(f"modes = {self.modes} is more than the {2 * self.elements} the link's FE model has "
+                             f"({self.elements} elements)")
+        return self
+
+    def spec(self) -> LinkSpec:
+        return LinkSpec(self.length, self.area, self.second_moment, self.density, self.modulus,
+                        self.hub_mass, self.hub_inertia, self.tip_mass, self.tip_inertia,
+                        self.elements, self.modes)
+
+
+class DampingConfig(_Strict):
+    modal_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
+    rayleigh: Annotated[list[NonNegative], Field(min_length=2, max_length=2)] | None = None
+
+
+class ModelConfig(_Strict):
+    basis: Literal["loaded", "cantilever"] = "loaded"
+    foreshortening: bool = True
+    gravity: Annotated[list[Finite], Field(min_length=2, max_length=2)] = [0.0, 0.0]
+    q0: list[Finite] | None = Field(None, description="initial joint angles [rad]")
+    damping: DampingConfig = DampingConfig()
+
+
+class MoveConfig(_Strict):
+    """A straight tip move with the cycloidal profile, Eqs. (4.1)–(4.4)."""
+    start: Annotated[list[Finite], Field(min_length=2, max_length=2)]
+    end: Annotated[list[Finite], Field(min_length=2, max_length=2)]
+    t0: NonNegative = 0.0
+    duration: Positive = 1.0
+    t_after: NonNegative = 1.0
+    elbow_guess: list[Finite] | None = None
+    dt: Positive = 0.002
+
+
+class ArmConfig(_Strict):
+    title: str = "flexible arm"
+    model: ModelConfig = ModelConfig()
+    links: Annotated[list[LinkConfig], Field(min_length=1)]
+    move: MoveConfig | None = None
+
+    @model_validator(mode="after")
+    def _lengths(self):
+        n = len(self.links)
+        if self.model.q0 is not None and len(self.model.q0) != n:
+            raise ValueError(f"model.q0 has {len(self.model.q0)} angles for {n} links")
+        if self.move and self.move.elbow_guess is not None and len(self.move.elbow_guess) != n:
+            raise ValueError(f"move.elbow_guess has {len(self.move.elbow_guess)} angles for {n} links")
+        return self
+
+    def link_specs(self) -> list[LinkSpec]:
+        return [lc.spec() for lc in self.links]
+
+    def options(self) -> ArmOptions:
+        d = self.model.damping
+        return ArmOptions(basis=self.model.basis, foreshortening=self.model.foreshortening,
+                          gravity=tuple(self.model.gravity), damping_ratio=d.modal_ratio,
+                          rayleigh=None if d.rayleigh is None else tuple(d.rayleigh))
+
+
+def load_arm_config(path: str | Path) -> ArmConfig:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        return ArmConfig.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(f"{path}: {_describe(exc.errors()[0])}") from None
+
+
+def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """t [s] (strictly increasing) and τ [N·m] (n_t, N) from a CSV with columns t, tau1..tauN."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise InputError(f"{path}: empty torque file")
+    header = [h.strip() for h in rows[0]]
+    need = ["t"] + [f"tau{i + 1}" for i in range(n_joints)]
+    for name in need:
+        if name not in header:
+            raise InputError(f"{path}: column {name} is missing (need {', '.join(need)})")
+    extra = [h for h in header if h not in need]
+    if extra:
+        raise InputError(f"{path}: unknown column {extra[0]!r}")
+    idx = [header.index(nm) for nm in need]
+    if len(rows) < 2:
+        raise InputError(f"{path}: no data rows")
+    data = np.empty((len(rows) - 1, len(need)))
+    for r, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise InputError(f"{path}: line {r}: {len(row)} fields, expected {len(header)}")
+        for j, c in enumerate(idx):
+            try:
+                v = float(row[c])
+            except ValueError:
+                raise InputError(f"{path}: line {r}, {need[j]}: not a number ({row[c].strip()!r})") from None
+            if not math.isfinite(v):
+                raise InputError(f"{path}: line {r}, {need[j]}: not finite ({row[c].strip()})")
+            data[r - 2, j] = v
+    t = data[:, 0]
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        raise InputError(f"{path}: line {bad[0] + 3}, t: not increasing ({t[bad[0] + 1]:g} after {t[bad[0]]:g})")
+    if t[0] < 0:
+        raise InputError(f"{path}: line 2, t: must be >= 0")
+    return t, data[:, 1:]
