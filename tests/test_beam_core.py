@@ -174,3 +174,26 @@ def test_bad_models_are_reported():
         BeamModel(L, SEC, 4).pin(L + 0.1)
     with pytest.raises(ValueError):
         BeamModel(-1.0, SEC, 4)
+
+
+def test_stepped_cantilever_tip_deflection():
+    """Tip load on a cantilever whose section changes at a: w = P[(L³−(L−a)³)/(3EI₁) + (L−a)³/(3EI₂)]."""
+    a, P = 0.5, 40.0
+    s2 = Section(EI=SEC.EI / 4, mass_per_length=5.0)
+    m = BeamModel(L, SEC, 7).change_section(a, s2).clamp(0).point_load(L, force=P)
+    w = m.static().deflection(L)[0]
+    assert w == pytest.approx(P * ((L**3 - (L - a) ** 3) / (3 * SEC.EI) + (L - a) ** 3 / (3 * s2.EI)), rel=1e-12)
+
+
+def test_hinge_passes_shear_not_moment():
+    # clamped at 0, hinge at a, pinned at L: a load at the hinge sees only the cantilever 0..a
+    a, P = 0.6, 25.0
+    m = BeamModel(L, SEC, 8).clamp(0).hinge(a).pin(L).point_load(a, force=P)
+    s = m.static()
+    assert s.deflection(a)[0] == pytest.approx(P * a**3 / (3 * SEC.EI), rel=1e-12)
+    assert s.support_force(L) == pytest.approx(0.0, abs=1e-9)
+    # clamped–hinge–clamped: the first mode is the cantilever of half the length
+    m = BeamModel(L, SEC, 80).clamp(0).clamp(L).hinge(L / 2)
+    f1 = m.modes(1).frequencies_hz[0]
+    half = LAMBDA_CF[0] ** 2 * math.sqrt(SEC.EI / (SEC.mass_per_length * (L / 2) ** 4)) / (2 * np.pi)
+    assert f1 == pytest.approx(half, rel=1e-8)

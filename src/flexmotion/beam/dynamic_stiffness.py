@@ -47,6 +47,8 @@ def exact_frequencies(model: BeamModel, n_modes: int = 3, rtol: float = 1e-13) -
     Uses the model's supports, springs and point masses; segments run between attachment
     points. Each frequency is bracketed by the Wittrick–Williams count and bisected to ``rtol``.
     """
+    if not model.uniform or any(a.hinge for a in model._attachments):
+        raise ValueError("exact_frequencies handles a uniform beam without hinges")
     EI, m, length = model.section.EI, model.section.mass_per_length, model.length
     pts = np.union1d([0.0, length], [a.x for a in model._attachments])
     pts = pts[np.concatenate([[True], np.diff(pts) > model.snap_distance])]

@@ -32,12 +32,12 @@ def _by_power(parts, L: np.ndarray, shift: int) -> np.ndarray:
 
 def stiffness(EI: float, L: np.ndarray) -> np.ndarray:
     """Element stiffness matrices EI/L³ [[12, 6L, -12, 6L], ...], shape (n, 4, 4) [N/m, N, N·m]."""
-    return EI * _by_power(_K_BY_POWER, L, -3)
+    return np.asarray(EI, float)[..., None, None] * _by_power(_K_BY_POWER, L, -3)
 
 
 def consistent_mass(m: float, L: np.ndarray) -> np.ndarray:
     """Consistent mass matrices m L/420 [[156, 22L, 54, -13L], ...], shape (n, 4, 4) [kg, kg·m, kg·m²]."""
-    return m * _by_power(_M_BY_POWER, L, 1)
+    return np.asarray(m, float)[..., None, None] * _by_power(_M_BY_POWER, L, 1)
 
 
 def uniform_load(q: float, L: np.ndarray) -> np.ndarray:
@@ -72,6 +72,7 @@ def strain_factor(EI: float, L: np.ndarray) -> np.ndarray:
     √(EI L/12)·(N''(1) − N''(0)). Used to evaluate φᵀKφ = |Cφ|² without cancellation.
     """
     L = np.atleast_1d(np.asarray(L, dtype=float))
+    EI = np.broadcast_to(np.asarray(EI, float), L.shape)
     zero, one = np.zeros_like(L), np.ones_like(L)
     mean = shape_functions(0.5 * one, L, 2)
     change = shape_functions(one, L, 2) - shape_functions(zero, L, 2)

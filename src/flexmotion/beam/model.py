@@ -24,7 +24,7 @@ import scipy.linalg
 from . import elements
 from .section import Section
 
-W, THETA = 0, 1  # local DOF index at a node
+W, THETA, THETA_RIGHT = 0, 1, 2  # local DOF index at a node; THETA_RIGHT: right of a hinge
 
 
 class BeamModelError(ValueError):
@@ -38,10 +38,12 @@ class _Attachment:
     spring: dict[int, float] = field(default_factory=dict)   # dof -> stiffness
     mass: dict[int, float] = field(default_factory=dict)     # dof -> lumped mass / inertia
     load: dict[int, float] = field(default_factory=dict)     # dof -> force / moment
+    hinge: bool = False                                        # rotation free to jump here
 
 
 class BeamModel:
-    """Uniform Euler–Bernoulli beam of ``length`` [m] and ``section`` meshed by ``n_elements``.
+    """Euler–Bernoulli beam of ``length`` [m] and ``section`` meshed by ``n_elements``; the
+    section may change along it (:meth:`change_section`) and it may have internal hinges.
 
     Build it with the chaining methods, then call :meth:`static` or :meth:`modes`.
     """
@@ -57,6 +59,7 @@ class BeamModel:
         self.n_elements = int(n_elements)
         self.distributed = 0.0
         self._attachments: list[_Attachment] = []
+        self._sections: list[tuple[float, Section]] = [(0.0, section)]
 
     # -- description -------------------------------------------------------------------------
     def _at(self, x: float) -> _Attachment:
@@ -97,13 +100,34 @@ class BeamModel:
             a.spring[dof] = k
         return self
 
-    def point_mass(self, x: float, mass: float, rotary_inertia: float = 0.0) -> "BeamModel":
-        """Lumped mass [kg] and rotary inertia [kg·m²] at x."""
+    def point_mass(self, x: float, mass: float, rotary_inertia: float = 0.0,
+                   side: str = "left") -> "BeamModel":
+        """Lumped mass [kg] and rotary inertia [kg·m²] at x; at a hinge, ``side`` says which
+        side's rotation the inertia follows ("left" or "right")."""
         if mass < 0 or rotary_inertia < 0:
             raise ValueError("point mass and rotary inertia must be >= 0")
         a = self._at(x)
-        a.mass[W], a.mass[THETA] = float(mass), float(rotary_inertia)
+        a.mass[W] = float(mass)
+        a.mass[THETA_RIGHT if side == "right" else THETA] = float(rotary_inertia)
         return self
+
+    def hinge(self, x: float) -> "BeamModel":
+        """An internal hinge at x: the beams either side share the displacement, not the slope."""
+        if not 0.0 < x < self.length:
+            raise ValueError(f"a hinge must be inside the beam, got x={x!r}")
+        self._at(x).hinge = True
+        return self
+
+    def change_section(self, x: float, section: Section) -> "BeamModel":
+        """From x onwards the beam has ``section`` (a node is placed at x)."""
+        self._at(x)
+        self._sections.append((float(x), section))
+        self._sections.sort(key=lambda p: p[0])
+        return self
+
+    @property
+    def uniform(self) -> bool:
+        return len(self._sections) == 1
 
     def point_load(self, x: float, force: float = 0.0, moment: float = 0.0) -> "BeamModel":
         """Point force [N] and moment [N·m] at x."""
@@ -151,67 +175,84 @@ class BeamModel:
             raise ValueError(f"no node at x={x}")
         return i
 
+    def _element_sections(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(EI, mass per length) of each element, by its midpoint."""
+        mid = 0.5 * (nodes[:-1] + nodes[1:])
+        starts = np.array([x for x, _ in self._sections])
+        which = np.searchsorted(starts, mid, side="right") - 1
+        EI = np.array([self._sections[k][1].EI for k in which])
+        m = np.array([self._sections[k][1].mass_per_length for k in which])
+        return EI, m
+
     def assemble(self) -> "Assembly":
         """Global stiffness, mass and load (dense) with springs, masses and point loads added."""
         nodes = self.nodes()
         L = np.diff(nodes)
-        n_dof = 2 * nodes.size
+        hinge_nodes = {self._node_of(nodes, a.x) for a in self._attachments if a.hinge}
+        node_dofs = np.zeros((nodes.size, 3), dtype=int)   # (w, θ left, θ right)
+        n_dof = 0
+        for j in range(nodes.size):
+            node_dofs[j, :2] = n_dof, n_dof + 1
+            node_dofs[j, 2] = n_dof + 2 if j in hinge_nodes else n_dof + 1
+            n_dof += 3 if j in hinge_nodes else 2
+        idx = np.column_stack([node_dofs[:-1, 0], node_dofs[:-1, 2], node_dofs[1:, 0], node_dofs[1:, 1]])
+        EI, m = self._element_sections(nodes)
         K = np.zeros((n_dof, n_dof))
         M = np.zeros((n_dof, n_dof))
         f = np.zeros(n_dof)
-        idx = 2 * np.arange(L.size)[:, None] + np.arange(4)[None, :]
         rows, cols = idx[:, :, None], idx[:, None, :]
-        np.add.at(K, (rows, cols), elements.stiffness(self.section.EI, L))
-        np.add.at(M, (rows, cols), elements.consistent_mass(self.section.mass_per_length, L))
+        np.add.at(K, (rows, cols), elements.stiffness(EI, L))
+        np.add.at(M, (rows, cols), elements.consistent_mass(m, L))
         if self.distributed:
             np.add.at(f, idx, elements.uniform_load(self.distributed, L))
         fixed: dict[int, float] = {}
         spring_rows = []
         for a in self._attachments:
-            base = 2 * self._node_of(nodes, a.x)
+            dofs = node_dofs[self._node_of(nodes, a.x)]
             for d, k in a.spring.items():
-                K[base + d, base + d] += k
-                spring_rows.append((base + d, k))
-            for d, m in a.mass.items():
-                M[base + d, base + d] += m
+                K[dofs[d], dofs[d]] += k
+                spring_rows.append((int(dofs[d]), k))
+            for d, mm in a.mass.items():
+                M[dofs[d], dofs[d]] += mm
             for d, p in a.load.items():
-                f[base + d] += p
+                f[dofs[d]] += p
             for d, v in a.fix.items():
-                if base + d in fixed and fixed[base + d] != v:
+                if dofs[d] in fixed and fixed[dofs[d]] != v:
                     raise BeamModelError(f"conflicting prescribed values at x={a.x}")
-                fixed[base + d] = v
-        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, springs=spring_rows)
+                fixed[int(dofs[d])] = v
+        return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, springs=spring_rows,
+                        node_dofs=node_dofs, elem_dofs=idx, EI=EI)
 
     def strain_factor(self, asm: "Assembly") -> np.ndarray:
         """A with K = AᵀA: element curvature rows and √k rows for the springs."""
         L = np.diff(asm.nodes)
-        idx = 2 * np.arange(L.size)[:, None] + np.arange(4)[None, :]
         A = np.zeros((2 * L.size + len(asm.springs), asm.K.shape[0]))
         rows = 2 * np.arange(L.size)
-        C = elements.strain_factor(self.section.EI, L)
-        A[rows[:, None], idx] = C[:, 0]
-        A[rows[:, None] + 1, idx] = C[:, 1]
+        C = elements.strain_factor(asm.EI, L)
+        A[rows[:, None], asm.elem_dofs] = C[:, 0]
+        A[rows[:, None] + 1, asm.elem_dofs] = C[:, 1]
         for r, (dof, k) in enumerate(asm.springs):
             A[2 * L.size + r, dof] = math.sqrt(k)
         return A
 
-    # -- solutions ---------------------------------------------------------------------------
     def _check_supported(self) -> None:
         """A beam carries load only if its rigid motions w = a + b x are restrained: translation
         held at two points, or at one point together with a rotation."""
         held = {W: set(), THETA: set()}
         for a in self._attachments:
             for d in set(a.fix) | set(a.spring):
-                held[d].add(round(a.x / self.length, 9))
+                held[min(d, THETA)].add(round(a.x / self.length, 9))
+        if any(a.hinge for a in self._attachments):
+            return  # mechanisms with hinges are caught by the solve's residual instead
         if not (len(held[W]) >= 2 or (held[W] and held[THETA])):
             raise BeamModelError("the beam is not supported enough to carry load: hold its "
                                  "translation at two points, or translation and rotation at one")
 
-    def _dof_scale(self, nodes: np.ndarray) -> np.ndarray:
-        # Rotations scaled by the mean element length so that w and h·θ have like magnitudes:
-        # without it the generalised eigenproblem loses ~5 digits on fine meshes.
-        h = self.length / (nodes.size - 1)
-        return np.tile([1.0, h], nodes.size)
+    def _dof_scale(self, asm: "Assembly") -> np.ndarray:
+        # Rotations scaled by the mean element length so that w and h·θ have like magnitudes.
+        scale = np.full(asm.K.shape[0], self.length / (asm.nodes.size - 1))
+        scale[asm.node_dofs[:, 0]] = 1.0
+        return scale
 
     def static(self) -> "StaticSolution":
         """Static displacements under the loads and prescribed support displacements."""
@@ -242,7 +283,7 @@ class BeamModel:
         free = np.setdiff1d(np.arange(asm.K.shape[0]), list(asm.fixed))
         if n_modes < 1 or n_modes > free.size:
             raise BeamModelError(f"n_modes must be in 1..{free.size}, got {n_modes}")
-        d = self._dof_scale(asm.nodes)[free]
+        d = self._dof_scale(asm)[free]
         Kf = asm.K[np.ix_(free, free)] * np.outer(d, d)
         Mf = asm.M[np.ix_(free, free)] * np.outer(d, d)
         try:
@@ -269,17 +310,21 @@ class Assembly:
     f: np.ndarray              # load vector
     fixed: dict[int, float]    # prescribed DOF -> value
     springs: list[tuple[int, float]]  # (DOF, stiffness) of each spring to ground
+    node_dofs: np.ndarray      # (nodes, 3): DOF of w, θ left and θ right of each node
+    elem_dofs: np.ndarray      # (elements, 4): DOFs (w₁, θ₁, w₂, θ₂) of each element
+    EI: np.ndarray             # bending stiffness of each element [N·m²]
 
 
-def _interpolate(model: BeamModel, nodes: np.ndarray, u: np.ndarray, x, derivative: int) -> np.ndarray:
-    """Hermite interpolation of nodal vector(s) u (2N,) or (2N, k) at positions x."""
+def _interpolate(model: BeamModel, asm: Assembly, u: np.ndarray, x, derivative: int) -> np.ndarray:
+    """Hermite interpolation of nodal vector(s) u (n_dof,) or (n_dof, k) at positions x."""
+    nodes = asm.nodes
     x = np.atleast_1d(np.asarray(x, dtype=float))
     if np.any((x < 0) | (x > model.length)):
         raise ValueError("position off the beam")
     e = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, nodes.size - 2)
     L = nodes[e + 1] - nodes[e]
     N = elements.shape_functions((x - nodes[e]) / L, L, derivative)
-    dofs = 2 * e[:, None] + np.arange(4)[None, :]
+    dofs = asm.elem_dofs[e]
     if u.ndim == 1:
         return np.einsum("ij,ij->i", N, u[dofs])
     return np.einsum("ij,ijk->ik", N, u[dofs])
@@ -297,18 +342,20 @@ class StaticSolution:
 
     def deflection(self, x) -> np.ndarray:
         """w(x) [m]."""
-        return _interpolate(self.model, self.nodes, self.u, x, 0)
+        return _interpolate(self.model, self.assembly, self.u, x, 0)
 
     def slope(self, x) -> np.ndarray:
         """θ(x) = dw/dx [rad]."""
-        return _interpolate(self.model, self.nodes, self.u, x, 1)
+        return _interpolate(self.model, self.assembly, self.u, x, 1)
 
     def bending_moment(self, x) -> np.ndarray:
         """EI w''(x) [N·m] from the element curvature (exact at nodes only for nodal loading)."""
-        return self.model.section.EI * _interpolate(self.model, self.nodes, self.u, x, 2)
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        e = np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self.nodes.size - 2)
+        return self.assembly.EI[e] * _interpolate(self.model, self.assembly, self.u, x, 2)
 
     def _support(self, x: float, dof: int) -> float:
-        i = 2 * self.model._node_of(self.nodes, x) + dof
+        i = int(self.assembly.node_dofs[self.model._node_of(self.nodes, x), dof])
         asm = self.assembly
         if i in asm.fixed:
             return float(asm.K[i] @ self.u - asm.f[i])
@@ -338,4 +385,4 @@ class ModalSolution:
 
     def shape(self, x, mode: int = 0) -> np.ndarray:
         """Deflection of mode ``mode`` (0-based) at x."""
-        return _interpolate(self.model, self.assembly.nodes, self.shapes[:, mode], x, 0)
+        return _interpolate(self.model, self.assembly, self.shapes[:, mode], x, 0)
