@@ -15,6 +15,9 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/flexmotion gantry design examples/gantry_chip_mounter.toml --out out/gantry_chip_mounter
+	mkdir -p out/arm_paper
+	$(BIN)/flexmotion arm rigid-torques examples/arm_paper.toml --out out/arm_paper/torques.csv
+	$(BIN)/flexmotion arm simulate examples/arm_paper.toml --torques out/arm_paper/torques.csv --out out/arm_paper
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest
