@@ -69,3 +69,22 @@ def test_loaded_basis_beats_the_bare_cantilever_basis():
     loaded, _ = arm_frequencies(2, 1, "loaded")
     bare, _ = arm_frequencies(2, 1, "cantilever")
     assert abs(loaded[0] / ref[0] - 1) < 0.1 * abs(bare[0] / ref[0] - 1)
+
+
+def test_static_equilibrium_under_gravity_matches_whole_arm_fe():
+    """Eq. (2.6): joints held, links sagging under a small gravity (linear range), against the
+    whole arm as a stepped cantilever under its weight in the beam core."""
+    g = 0.05  # m/s², small enough for linear bending
+    links = [dataclasses.replace(LINK1, n_modes=6, n_elements=20), dataclasses.replace(LINK2, n_modes=6, n_elements=20)]
+    arm = ArmModel(links, ArmOptions(gravity=(0.0, -g)))
+    qe = arm.static_equilibrium([0.0, 0.0])
+    tip = arm.tip(np.concatenate([[0.0, 0.0], qe])).full().ravel()
+    a, b = LINK1, LINK2
+    fe = BeamModel(a.length + b.length, Section(a.EI, a.mass_per_length), 300)
+    fe.change_section(a.length, Section(b.EI, b.mass_per_length)).clamp(0.0)
+    fe.distributed_load(-a.mass_per_length * g, 0.0, a.length)
+    fe.distributed_load(-b.mass_per_length * g, a.length, a.length + b.length)
+    fe.point_load(a.length, force=-(a.tip_mass + b.hub_mass) * g)
+    fe.point_load(a.length + b.length, force=-b.tip_mass * g)
+    w_tip = fe.static().deflection(a.length + b.length)[0]
+    assert tip[1] == pytest.approx(w_tip, rel=2e-3)

@@ -169,3 +169,11 @@ def test_head_position_eq6_and_mismatch_eq17():
     e = cf.head_error(0.3, 1.0, 1e-6, -2e-6, W_A, P_A, L, EI)
     assert np.allclose(cf.head_position(g, 0.3, 1.0, 1e-6, -2e-6, W_A, P_A, L, EI), g + e, rtol=0, atol=1e-18)
     assert float(cf.servo_mismatch(0.100, 0.1002)) == pytest.approx(2e-4)
+
+
+def test_very_stiff_joints_are_clamped_in_fe():
+    """β = 1e12 must give the clamped frequencies, not eigensolver noise."""
+    clamped = fe.frequencies(BEAM, math.inf, 20.0, 0.5, 3, 100)
+    assert fe.frequencies(BEAM, 1e12, 20.0, 0.5, 3, 100) == pytest.approx(clamped, rel=1e-8)
+    assert fe.head_displacement(BEAM, 1e12, 0.3, W_A, P_A) == pytest.approx(
+        fe.head_displacement(BEAM, math.inf, 0.3, W_A, P_A), rel=1e-8)

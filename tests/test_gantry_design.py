@@ -142,3 +142,28 @@ def test_design_methods_agree_on_a_second_gantry():
     for key in ("head_error_min", "torque_max"):
         va, vb = a.bounds[key].value, b.bounds[key].value
         assert (va is None and vb is None) or va == pytest.approx(vb, rel=1e-7)
+
+
+def _brute_force_admissible(fun, limit, above=False, n=20001):
+    t = np.linspace(0, 1, n)[:-1]
+    beta = t / (1 - t)
+    vals = np.array([fun(b) for b in beta])
+    return beta, (vals >= limit) if above else (vals <= limit)
+
+
+def test_non_monotone_head_error_gives_the_right_admissible_set(example):
+    """Without acceleration the head error is the synchronous part alone, which *rises* with β
+    on a short mid travel: the head-error requirement then bounds β from above."""
+    g, req = example
+    g2 = dataclasses.replace(g, travel=(0.3, 0.6))
+    req2 = dataclasses.replace(req, acceleration=0.0, head_error_limit=30e-6)
+    method = ClosedFormMethod(g2)
+    w = design_window(method, req2)
+    b = w.bounds["head_error_min"]
+    assert not b.monotone and b.value == 0.0
+    beta, ok = _brute_force_admissible(lambda x: method.head_error(x, req2), req2.head_error_limit, n=4001)
+    hi = b.intervals[0][1]
+    assert math.isfinite(hi)
+    assert np.all(ok[beta < hi * 0.999]) and not np.any(ok[beta > hi * 1.001])
+    assert w.feasible[1] <= hi
+    assert method.head_error(sum(w.feasible) / 2, req2) <= req2.head_error_limit

@@ -25,6 +25,7 @@ from . import elements
 from .section import Section
 
 W, THETA, THETA_RIGHT = 0, 1, 2  # local DOF index at a node; THETA_RIGHT: right of a hinge
+RIGID_SPRING = 1e10  # springs stiffer than this × the beam's own diagonal stiffness are held
 
 
 class BeamModelError(ValueError):
@@ -57,7 +58,7 @@ class BeamModel:
         self.length = length
         self.section = section
         self.n_elements = int(n_elements)
-        self.distributed = 0.0
+        self.distributed: list[tuple[float, float, float]] = []   # (q, start, end)
         self._attachments: list[_Attachment] = []
         self._sections: list[tuple[float, Section]] = [(0.0, section)]
 
@@ -135,9 +136,16 @@ class BeamModel:
         a.load[W], a.load[THETA] = float(force), float(moment)
         return self
 
-    def distributed_load(self, q: float) -> "BeamModel":
-        """Uniform transverse load q [N/m] over the whole beam (adds to any already given)."""
-        self.distributed += float(q)
+    def distributed_load(self, q: float, start: float = 0.0, end: float | None = None) -> "BeamModel":
+        """Uniform transverse load q [N/m] over [start, end] (default the whole beam); loads add."""
+        end = self.length if end is None else float(end)
+        if not 0.0 <= start < end <= self.length:
+            raise ValueError(f"distributed load range [{start}, {end}] is not inside the beam")
+        if start > 0.0:
+            self._at(start)
+        if end < self.length:
+            self._at(end)
+        self.distributed.append((float(q), float(start), end))
         return self
 
     # -- discretisation ----------------------------------------------------------------------
@@ -203,13 +211,21 @@ class BeamModel:
         rows, cols = idx[:, :, None], idx[:, None, :]
         np.add.at(K, (rows, cols), elements.stiffness(EI, L))
         np.add.at(M, (rows, cols), elements.consistent_mass(m, L))
-        if self.distributed:
-            np.add.at(f, idx, elements.uniform_load(self.distributed, L))
+        mid = 0.5 * (nodes[:-1] + nodes[1:])
+        for q, x0, x1 in self.distributed:
+            on = (mid > x0) & (mid < x1)
+            np.add.at(f, idx[on], elements.uniform_load(q, L[on]))
         fixed: dict[int, float] = {}
         spring_rows = []
+        beam_diag = np.diag(K).copy()
         for a in self._attachments:
             dofs = node_dofs[self._node_of(nodes, a.x)]
             for d, k in a.spring.items():
+                if k > RIGID_SPRING * beam_diag[dofs[d]]:
+                    # a spring this stiff is a constraint to ~1e-10, and as a number it would
+                    # swamp the beam in the solvers: hold the DOF instead
+                    fixed.setdefault(int(dofs[d]), 0.0)
+                    continue
                 K[dofs[d], dofs[d]] += k
                 spring_rows.append((int(dofs[d]), k))
             for d, mm in a.mass.items():
@@ -271,9 +287,13 @@ class BeamModel:
             # not wrong: the residual below is the test of the solution, not rcond
             warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
             y = scipy.linalg.solve(Kf, rhs * d, assume_a="sym")
-        residual = np.linalg.norm(Kf @ y - rhs * d) / max(np.linalg.norm(rhs * d), np.finfo(float).tiny)
-        if not np.all(np.isfinite(y)) or residual > 1e-8:
-            raise BeamModelError(f"static solve failed: relative residual {residual:.3g}")
+        # normwise backward error |r|/(|K||y| + |b|): about eps for a sound solve, whatever
+        # the conditioning; a mechanism or a breakdown shows as a large value
+        b = rhs * d
+        scale = np.linalg.norm(Kf, 1) * np.linalg.norm(y, 1) + np.linalg.norm(b, 1)
+        residual = np.linalg.norm(Kf @ y - b, 1) / max(scale, np.finfo(float).tiny)
+        if not np.all(np.isfinite(y)) or residual > 1e-10:
+            raise BeamModelError(f"static solve failed: backward error {residual:.3g}")
         u[free] = y * d
         return StaticSolution(self, asm, u)
 

@@ -61,6 +61,7 @@ class ClosedFormMethod:
 
     name = "closed_form"
     ratio = staticmethod(cf.harris_frequency_ratio)
+    bound_grid = 33   # β samples per bound search before Brent's method refines each crossing
 
     def __init__(self, gantry: Gantry, n_grid: int = 2001):
         self.gantry = gantry
@@ -111,6 +112,7 @@ class FEMethod:
     with the inertia loads and the tracking errors as support displacements."""
 
     name = "fe"
+    bound_grid = 17   # β samples per bound search (each costs FE solves over the travel)
 
     def __init__(self, gantry: Gantry, n_grid: int = 41, modal_elements: int = fe.MODAL_ELEMENTS,
                  n_grid_modal: int = 21):
@@ -160,84 +162,119 @@ class SolverError(RuntimeError):
     """A bound search did not converge; the message gives the status and the residual."""
 
 
+Interval = tuple[float, float]
+
+
 @dataclass
 class Bound:
-    """One bound on β. ``kind`` is 'lower' or 'upper'; ``value`` is the bound (0 or inf when the
-    requirement holds for every β, None when no β meets it)."""
+    """What one requirement allows of β. ``intervals`` is the set of β that meets it (a list
+    of [lo, hi], hi possibly inf). ``value`` is the bound the procedure of Fig. 10 uses: for a
+    'lower' requirement the smallest admissible β (0 if every small β works), for an 'upper'
+    one the largest β of the lowest interval (inf if unbounded); None when no β meets it."""
 
     name: str
     kind: str
     requirement: str
-    value: float | None
+    intervals: list[Interval]
     at_beta_0: float
     at_beta_inf: float
     unit: str
-    residual: float = 0.0   # |criterion(β) − limit| at the bound, in the criterion's unit
+    residual: float = 0.0   # largest |criterion(β) − limit| at the interval ends found
+
+    @property
+    def value(self) -> float | None:
+        if not self.intervals:
+            return None
+        return self.intervals[0][0] if self.kind == "lower" else self.intervals[0][1]
 
     @property
     def attainable(self) -> bool:
-        return self.value is not None
+        return bool(self.intervals)
+
+    @property
+    def monotone(self) -> bool:
+        """One interval reaching β = 0 (upper) or β = ∞ (lower), as the paper assumes."""
+        if len(self.intervals) != 1:
+            return not self.intervals
+        lo, hi = self.intervals[0]
+        return math.isinf(hi) if self.kind == "lower" else lo == 0.0
+
+    @property
+    def status(self) -> str:
+        v = self.value
+        return "unattainable" if v is None else "unbounded" if math.isinf(v) else "bound"
 
     def to_dict(self) -> dict:
         v = self.value
-        return {"value": None if v is None or math.isinf(v) else v,
-                "unbounded": v is not None and math.isinf(v),
+        fin = lambda x: None if x is None or math.isinf(x) else x
+        return {"value": fin(v), "status": self.status, "unbounded": v is not None and math.isinf(v),
                 "attainable": self.attainable, "kind": self.kind,
                 "requirement": self.requirement, "unit": self.unit,
+                "admissible_intervals": [[lo, fin(hi)] for lo, hi in self.intervals],
+                "monotone": self.monotone,
                 "at_beta_0": self.at_beta_0, "at_beta_inf": self.at_beta_inf,
                 "residual": self.residual}
 
 
-def _bound(name, kind, requirement, unit, fun, limit, increasing, xtol=1e-12) -> Bound:
-    """β where fun(β) = limit, for fun monotone in β (increasing or decreasing)."""
+def _bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: float = 1e-12,
+           above: bool | None = None) -> Bound:
+    """The set of β meeting fun(β) >= limit (``above``; default for the bandwidth) or
+    fun(β) <= limit (head error, torque), from a grid in t = β/(1+β) ∈ [0, 1] refined by
+    Brent's method at every crossing, so a criterion not monotone in β is still handled."""
+    above = name.startswith("bandwidth") if above is None else above
     g = lambda t: fun(_t_to_beta(t)) - limit
-    g0, g1 = g(0.0), g(1.0)
-    meets = (lambda v: v >= 0) if kind == "lower" and increasing else (lambda v: v <= 0)
-    at0, atinf = g0 + limit, g1 + limit
-    if meets(g0) and meets(g1):
-        value = 0.0 if kind == "lower" else math.inf
-    elif not meets(g0) and not meets(g1):
-        value = None
-    elif kind == "upper" and meets(g1):
-        value = math.inf
-    elif kind == "lower" and meets(g0):
-        value = 0.0
-    else:
-        t, info = brentq(g, 0.0, 1.0, xtol=xtol, rtol=4 * np.finfo(float).eps, full_output=True,
-                         disp=False)
-        value = _t_to_beta(t)
-        residual = abs(g(t))
-        if not info.converged or residual > 1e-6 * abs(limit):
+    ts = np.linspace(0.0, 1.0, n_grid)
+    gs = np.array([g(t) for t in ts])
+    ok = gs >= 0 if above else gs <= 0
+    crossings, worst = [], 0.0
+    for k in np.nonzero(ok[1:] != ok[:-1])[0]:
+        t, info = brentq(g, ts[k], ts[k + 1], xtol=xtol, rtol=4 * np.finfo(float).eps,
+                         full_output=True, disp=False)
+        res = abs(g(t))
+        if not info.converged or res > 1e-6 * abs(limit):
             raise SolverError(f"{name}: root search {info.flag} after {info.iterations} iterations, "
-                              f"residual {residual:.3g} {unit} (criterion not monotone in beta?)")
-        return Bound(name, kind, requirement, value, at0, atinf, unit, residual)
-    return Bound(name, kind, requirement, value, at0, atinf, unit)
+                              f"residual {res:.3g} {unit}")
+        crossings.append(t)
+        worst = max(worst, res)
+    edges = ([0.0] if ok[0] else []) + crossings + ([1.0] if ok[-1] else [])
+    intervals = [(_t_to_beta(a), _t_to_beta(b)) for a, b in zip(edges[0::2], edges[1::2])]
+    return Bound(name, kind, requirement, intervals, gs[0] + limit, gs[-1] + limit, unit, worst)
+
+
+def _intersect(a: list[Interval], b: list[Interval]) -> list[Interval]:
+    out = []
+    for lo1, hi1 in a:
+        for lo2, hi2 in b:
+            lo, hi = max(lo1, lo2), min(hi1, hi2)
+            if lo <= hi:
+                out.append((lo, hi))
+    return sorted(out)
 
 
 def beta_bounds(method, req: Requirements) -> dict[str, Bound]:
     """The three bounds of Fig. 10 with one method."""
+    n = method.bound_grid
     return {
         "bandwidth_min": _bound("bandwidth_min", "lower",
                                 f"fundamental frequency >= {req.bandwidth_hz:g} Hz", "Hz",
-                                method.fundamental_hz, req.bandwidth_hz, increasing=True),
+                                method.fundamental_hz, req.bandwidth_hz, n_grid=n),
         "head_error_min": _bound("head_error_min", "lower",
                                  f"head error <= {req.head_error_limit * 1e6:g} um at "
                                  f"{req.sync_error_normal * 1e6:g} um synchronous error and "
                                  f"{req.acceleration:g} m/s^2", "m",
-                                 lambda b: method.head_error(b, req), req.head_error_limit,
-                                 increasing=False),
+                                 lambda b: method.head_error(b, req), req.head_error_limit, n_grid=n),
         "torque_max": _bound("torque_max", "upper",
                              f"joint torque <= {req.torque_limit:g} N*m at "
                              f"{req.mismatch_abnormal * 1e6:g} um abnormal mismatch", "N*m",
-                             lambda b: method.joint_torque(b, req), req.torque_limit,
-                             increasing=True),
+                             lambda b: method.joint_torque(b, req), req.torque_limit, n_grid=n),
     }
 
 
 @dataclass
 class DesignWindow:
     """The feasible β window of one method, which requirement sets each end, and, when empty,
-    the conflicts and what would open the window."""
+    the conflicts and what would open the window. ``feasible`` is the lowest admissible
+    interval; ``intervals`` all of them (more than one only for non-monotone criteria)."""
 
     method: str
     bounds: dict[str, Bound]
@@ -246,32 +283,49 @@ class DesignWindow:
     upper_set_by: str | None
     conflicts: list[str] = field(default_factory=list)
     advice: list[str] = field(default_factory=list)
+    intervals: list[Interval] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _set_by(bounds: dict[str, Bound], value: float, end: int) -> str | None:
+    """The requirement with an admissible interval that starts (end = 0) or ends (end = 1) at
+    ``value``; None for the open ends β = 0 and β = ∞."""
+    if (end == 0 and value == 0.0) or (end == 1 and math.isinf(value)):
+        return None
+    return next((name for name, b in bounds.items() if any(iv[end] == value for iv in b.intervals)), None)
 
 
 def design_window(method, req: Requirements) -> DesignWindow:
-    """Fig. 10 with one method: bounds, the window [max lower, upper] or the conflicts."""
+    """Fig. 10 with one method: the admissible sets of the three requirements and their
+    intersection, or the conflicts and what would widen the window."""
     bounds = beta_bounds(method, req)
+    notes = [f"{b.name} is not monotone in beta: admissible for beta in "
+             + ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in b.intervals)
+             for b in bounds.values() if not b.monotone]
+    common = [(0.0, math.inf)]
+    for b in bounds.values():
+        common = _intersect(common, b.intervals)
+    if common:
+        lo, hi = common[0]
+        return DesignWindow(method.name, bounds, (lo, hi), _set_by(bounds, lo, 0), _set_by(bounds, hi, 1),
+                            intervals=common, notes=notes)
+    conflicts, advice = [], []
     lowers = {k: b for k, b in bounds.items() if b.kind == "lower"}
     upper = bounds["torque_max"]
-    conflicts, advice = [], []
     for b in bounds.values():
         if not b.attainable:
-            end = "clamped joints (beta -> inf)" if b.kind == "lower" else "beta -> 0"
-            conflicts.append(f"{b.name}: no beta meets '{b.requirement}', not even with {end}")
-    if any(not b.attainable for b in bounds.values()):
-        if not lowers["bandwidth_min"].attainable:
-            advice.append("stiffen or lighten the beam (or lighten the head): even clamped it reaches "
-                          f"only {lowers['bandwidth_min'].at_beta_inf:.4g} Hz")
-        if not lowers["head_error_min"].attainable:
-            advice.append("improve synchronisation, lower the acceleration, or stiffen the beam: even "
-                          f"clamped the head error is {lowers['head_error_min'].at_beta_inf * 1e6:.4g} um")
-        return DesignWindow(method.name, bounds, None, None, None, conflicts, advice)
-    lo_name = max(lowers, key=lambda k: lowers[k].value)
-    lo, hi = lowers[lo_name].value, upper.value
-    if lo <= hi:
-        return DesignWindow(method.name, bounds, (lo, hi), lo_name, "torque_max")
+            conflicts.append(f"{b.name}: no beta meets '{b.requirement}' (beta = 0: {b.at_beta_0:.4g} {b.unit}, "
+                             f"beta -> inf: {b.at_beta_inf:.4g} {b.unit})")
+    if not lowers["bandwidth_min"].attainable:
+        advice.append("stiffen or lighten the beam (or lighten the head): even clamped it reaches "
+                      f"only {lowers['bandwidth_min'].at_beta_inf:.4g} Hz")
+    if not lowers["head_error_min"].attainable:
+        advice.append("improve synchronisation, lower the acceleration, or stiffen the beam: the head "
+                      f"error is at least {min(lowers['head_error_min'].at_beta_0, lowers['head_error_min'].at_beta_inf) * 1e6:.4g} um")
+    if conflicts:
+        return DesignWindow(method.name, bounds, None, None, None, conflicts, advice, notes=notes)
+    hi = upper.value
     g = method.gantry
-    w_a, P_a = g.inertia_loads(req.acceleration)
     for name, b in lowers.items():
         if b.value > hi:
             conflicts.append(f"{name} (beta >= {b.value:.4g}) conflicts with torque_max (beta <= {hi:.4g})")
@@ -289,5 +343,10 @@ def design_window(method, req: Requirements) -> DesignWindow:
             else:
                 advice.append(f"or accept a head error of {method.head_error(hi, req) * 1e6:.4g} um "
                               f"(at beta = {hi:.4g})")
+    if not conflicts:
+        conflicts.append("the admissible sets of the requirements do not overlap: "
+                         + "; ".join(f"{b.name}: " + ", ".join(f"[{lo:.4g}, {h:.4g}]" for lo, h in b.intervals)
+                                     for b in bounds.values()))
     advice.append("or use a stiffer, lighter beam (the paper's advice, Sec. 6)")
-    return DesignWindow(method.name, bounds, None, lo_name, "torque_max", conflicts, advice)
+    lo_name = max(lowers, key=lambda k: lowers[k].value)
+    return DesignWindow(method.name, bounds, None, lo_name, "torque_max", conflicts, advice, notes=notes)

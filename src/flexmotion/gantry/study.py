@@ -121,8 +121,8 @@ def choose_beta(windows: dict[str, DesignWindow], requested: float | None) -> fl
             if math.isinf(hi):
                 return max(2 * lo, 1.0)
             return math.sqrt(lo * hi) if lo > 0 else hi / 2
-    lows = [b.value for w in windows.values() for b in w.bounds.values()
-            if b.kind == "lower" and b.value is not None]
+    lows = [b.value for name in ("fe", "closed_form") if name in windows
+            for b in windows[name].bounds.values() if b.kind == "lower" and b.value is not None]
     return max(lows) if lows else 1.0
 
 
@@ -179,4 +179,4 @@ def midspan_head_error_bound(g: Gantry, req: Requirements) -> float | None:
     """Head-error bound on β with the head held at midspan instead of the worst position."""
     w_a, P_a = g.inertia_loads(req.acceleration)
     err = lambda b: float(cf.worst_head_error(0.5, b, req.sync_error_normal, w_a, P_a, g.length, g.EI))
-    return _bound("head_error_min", "lower", "", "m", err, req.head_error_limit, increasing=False).value
+    return _bound("head_error_min", "lower", "", "m", err, req.head_error_limit).value

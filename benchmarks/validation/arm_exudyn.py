@@ -1,0 +1,494 @@
+"""Validate flexmotion's flexible two-link arm (Kim & Lee, Table 1) against Exudyn.
+
+    .venv/bin/python benchmarks/validation/arm_exudyn.py [--torques FILE] [--skip-checks]
+
+Both codes get the same joint-torque history (the rigid-model inverse-dynamics torques of
+``flexmotion arm rigid-torques examples/arm_paper.toml``, recomputed in-process if no file is
+given) from the same initial state (rigid IK of move.start, at rest, undeformed, no gravity) and
+the tip of link 2 is compared on a 5 ms grid.
+
+The Exudyn reference is a geometrically exact (Simo–Reissner) planar model:
+
+- each link is a chain of 3-node (quadratic) ``ObjectBeamGeometricallyExact2D`` elements on
+  ``NodeRigidBody2D`` nodes, EA = E·A, EI = E·I, ρA, cross-section inertia ρI, and a shear
+  stiffness κGA (κ = 5/6, ν = 0.3) that is four orders of magnitude above what would matter for
+  these slender links (l/h ≈ 190–250);
+- hub i is an ``ObjectRigidBody2D`` (M_h, J_h) on the link's first node and tip mass i one
+  (M_t, J_t) on its last node: sharing the node is an exact rigid clamp (position and slope);
+- joint 1 is an ``ObjectJointRevolute2D`` between ground and hub 1, joint 2 one between link 1's
+  last node (tip body 1) and hub 2 (a separate node at the same point);
+- τ1 is a ``LoadTorqueVector`` on hub 1; τ2 acts +τ2 on hub 2 and −τ2 on link 1's tip node;
+  torques are linear between the CSV samples and held after the last;
+- time integration: generalized-α (index 3, spectral radius 0.9) with a fixed step; a
+  trapezoidal (index 2, undamped) run is the solver cross-check.
+
+Before the comparison the script checks the Exudyn model on its own: (a) one link clamped to a
+fixed hub with its tip mass, small free vibration, first frequency against the frequency
+equation of a cantilever with tip mass; (b) links 10⁴ times stiffer under the same torques
+against an independent closed-form rigid two-link arm.
+
+``run_exudyn`` is importable for tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "arm_paper.toml"
+
+# --------------------------------------------------------------------------------------------
+# Exudyn model
+# --------------------------------------------------------------------------------------------
+
+POISSON = 0.3
+SHEAR_FACTOR = 5.0 / 6.0
+
+
+def _links_from_example():
+    from flexmotion.io.arm_config import load_arm_config
+    return load_arm_config(EXAMPLE).link_specs()
+
+
+class _Torque:
+    """τ_j(t): linear between samples, held before the first and after the last (as flexmotion)."""
+
+    def __init__(self, t_samples, tau_samples):
+        self.t = np.asarray(t_samples, float)
+        self.tau = np.atleast_2d(np.asarray(tau_samples, float))
+        if self.tau.shape[0] != self.t.size:
+            self.tau = self.tau.T
+
+    def __call__(self, t: float, j: int) -> float:
+        return float(np.interp(t, self.t, self.tau[:, j]))  # np.interp holds the end values
+
+
+def _add_beam(mbs, spec, p0, angle, n_elements, order=2, modulus_factor=1.0, nodes_velocity=None):
+    """A straight link of ``n_elements`` geometrically exact beam elements from p0 at ``angle``;
+    returns its node list (order·n + 1 NodeRigidBody2D, first = hub, last = tip)."""
+    import exudyn.itemInterface as eii
+    c, s = math.cos(angle), math.sin(angle)
+    n_nodes = order * n_elements + 1
+    dx = spec.length / (order * n_elements)
+    nodes = []
+    for k in range(n_nodes):
+        x = k * dx
+        v0 = [0.0, 0.0, 0.0] if nodes_velocity is None else list(nodes_velocity(x, c, s))
+        nodes.append(mbs.AddNode(eii.NodeRigidBody2D(referenceCoordinates=[p0[0] + x * c, p0[1] + x * s, angle],
+                                                     initialVelocities=v0)))
+    E = spec.modulus * modulus_factor
+    EA = E * spec.area
+    GA = SHEAR_FACTOR * E / (2 * (1 + POISSON)) * spec.area
+    for k in range(n_elements):
+        mbs.AddObject(eii.ObjectBeamGeometricallyExact2D(
+            nodeNumbers=nodes[order * k:order * k + order + 1], length=spec.length / n_elements,
+            massPerLength=spec.density * spec.area, crossSectionInertia=spec.density * spec.second_moment,
+            bendingStiffness=E * spec.second_moment, axialStiffness=EA, shearStiffness=GA))
+    return nodes
+
+
+def _settings(t_end, step, solver, spectral_radius=0.9, sensor_period=None, absolute_tolerance=1e-6):
+    import exudyn as exu
+    ss = exu.SimulationSettings()
+    ti = ss.timeIntegration
+    ti.endTime = float(t_end)
+    ti.numberOfSteps = int(round(t_end / step))
+    ti.verboseMode = 0
+    ti.generalizedAlpha.spectralRadius = spectral_radius
+    ti.adaptiveStep = True             # only used if Newton fails; never triggered in these runs
+    # At rest under zero torque the residual is round-off of the stiff axial terms (~1e-7 N);
+    # the default absolute tolerance (1e-10) cannot be met there and Newton would never converge
+    # (the floor scales with the stiffness, hence the tolerance with modulus_factor below).
+    ti.newton.relativeTolerance = 1e-10
+    ti.newton.absoluteTolerance = absolute_tolerance
+    ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ss.solution.file.write = False
+    ss.solution.sensors.writePeriod = step if sensor_period is None else sensor_period
+    stype = {"alpha": exu.DynamicSolverType.GeneralizedAlpha,
+             "trapezoidal": exu.DynamicSolverType.TrapezoidalIndex2}[solver]
+    return ss, stype
+
+
+@dataclass
+class ExudynRun:
+    t: np.ndarray                 # output grid [s]
+    tip: np.ndarray               # (n_t, 2) tip of link 2 [m]
+    q: np.ndarray                 # (n_t, 2) joint angles as flexmotion defines them [rad]
+    tip_deflection: np.ndarray    # (n_t, 2) link tip deflection in its hub frame [m]
+    build_s: float
+    simulate_s: float
+    info: dict = field(default_factory=dict)
+
+
+def simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step, links=None,
+                    solver="alpha", modulus_factor=1.0, order=2) -> ExudynRun:
+    """Build and run the Exudyn arm; results resampled on the grid 0, dt_out, …, t_end."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+
+    links = _links_from_example() if links is None else list(links)
+    if len(links) != 2:
+        raise ValueError("the Exudyn reference is built for two links")
+    tau = _Torque(t_samples, tau_samples)
+    t_build = time.perf_counter()
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    ground = mbs.AddObject(eii.ObjectGround())
+    th1, th2 = float(q0[0]), float(q0[0] + q0[1])
+    n1 = _add_beam(mbs, links[0], (0.0, 0.0), th1, n_elements, order, modulus_factor)
+    p1 = (links[0].length * math.cos(th1), links[0].length * math.sin(th1))
+    n2 = _add_beam(mbs, links[1], p1, th2, n_elements, order, modulus_factor)
+    for nodes, spec in zip((n1, n2), links):
+        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia, nodeNumber=nodes[0]))
+        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia, nodeNumber=nodes[-1]))
+    m_ground = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+    m_hub1 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[0]))
+    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_ground, m_hub1]))
+    m_tip1 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[-1]))
+    m_hub2 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n2[0]))
+    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_tip1, m_hub2]))
+
+    # Joint torques: τ1 ground → hub 1; τ2 link-1 tip (tip body 1) → hub 2, equal and opposite.
+    def torque_on(node, j, sign):
+        marker = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=node))
+        mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker,
+                                         loadVectorUserFunction=lambda mbs_, t, lv: [0.0, 0.0, sign * tau(t, j)]))
+
+    torque_on(n1[0], 0, +1.0)
+    torque_on(n2[0], 1, +1.0)
+    torque_on(n1[-1], 1, -1.0)
+
+    sensors = {}
+    for name, node in (("hub1", n1[0]), ("tip1", n1[-1]), ("hub2", n2[0]), ("tip2", n2[-1])):
+        for kind, ovt in (("p", exu.OutputVariableType.Position), ("r", exu.OutputVariableType.Rotation)):
+            sensors[name + kind] = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=ovt,
+                                                                storeInternal=True, writeToFile=False))
+    mbs.Assemble()
+    ss, stype = _settings(t_end, step, solver, absolute_tolerance=1e-6 * modulus_factor)
+    build_s = time.perf_counter() - t_build
+
+    t_sim = time.perf_counter()
+    mbs.SolveDynamic(ss, solverType=stype)
+    simulate_s = time.perf_counter() - t_sim
+
+    grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    data = {k: mbs.GetSensorStoredData(s) for k, s in sensors.items()}
+    ts = data["tip2p"][:, 0]
+
+    def at(key, col):
+        return np.interp(grid, ts, data[key][:, col])
+
+    tip = np.column_stack([at("tip2p", 1), at("tip2p", 2)])
+    phi = {k: at(k + "r", 3) for k in ("hub1", "tip1", "hub2", "tip2")}
+    q = np.column_stack([phi["hub1"], phi["hub2"] - phi["tip1"]])   # q_r2 from link 1's tip tangent
+    defl = []
+    for hub, tipn in (("hub1", "tip1"), ("hub2", "tip2")):
+        dx, dy = at(tipn + "p", 1) - at(hub + "p", 1), at(tipn + "p", 2) - at(hub + "p", 2)
+        a = phi[hub]
+        defl.append(-np.sin(a) * dx + np.cos(a) * dy)            # local y of the tip in the hub frame
+    return ExudynRun(grid, tip, q, np.column_stack(defl), build_s, simulate_s,
+                     {"steps": ss.timeIntegration.numberOfSteps, "solver": solver})
+
+
+def run_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step):
+    """The Exudyn reference for the example arm: (t, tip_xy (n_t, 2), wall_time_s), wall time
+    of build + simulate. ``n_elements`` quadratic elements per link, fixed ``step`` [s]."""
+    r = simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step)
+    return r.t, r.tip, r.build_s + r.simulate_s
+
+
+# --------------------------------------------------------------------------------------------
+# Independent checks of the Exudyn model
+# --------------------------------------------------------------------------------------------
+
+def cantilever_tip_mass_frequency(spec, n=1):
+    """Lowest n roots of 1 + cos λ cosh λ + r λ (cos λ sinh λ − sin λ cosh λ) = 0, r = M_t/(ρAl),
+    as frequencies [Hz] (J_t ignored)."""
+    from scipy.optimize import brentq
+    r = spec.tip_mass / (spec.mass_per_length * spec.length)
+
+    def f(lam):
+        return (1 + math.cos(lam) * math.cosh(lam)
+                + r * lam * (math.cos(lam) * math.sinh(lam) - math.sin(lam) * math.cosh(lam)))
+
+    roots, grid = [], np.linspace(0.05, 20.0, 4000)
+    for a, b in zip(grid[:-1], grid[1:]):
+        if f(a) * f(b) < 0:
+            roots.append(brentq(f, a, b, xtol=1e-14))
+        if len(roots) == n:
+            break
+    scale = math.sqrt(spec.EI / (spec.mass_per_length * spec.length**4)) / (2 * math.pi)
+    return np.array(roots) ** 2 * scale
+
+
+def exudyn_cantilever_frequency(spec, n_elements, step=2e-4, t_end=2.0, angle=0.3, with_tip_inertia=False):
+    """One link clamped to a fixed hub, tip mass, small free vibration started by a velocity
+    field in the static tip-load shape. Returns (f1 from the time response [Hz], f1..f3 of the
+    linearised Exudyn system [Hz])."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+    l, v0 = spec.length, 1e-3                                      # tip speed 1 mm/s: ~50 µm amplitude
+
+    def vel(x, c, s):
+        w_dot = v0 * x**2 * (3 * l - x) / (2 * l**3)
+        th_dot = v0 * (6 * l * x - 3 * x**2) / (2 * l**3)
+        return (-s * w_dot, c * w_dot, th_dot)
+
+    def build(velocity):
+        SC = exu.SystemContainer()
+        mbs = SC.AddSystem()
+        nodes = _add_beam(mbs, spec, (0.0, 0.0), angle, n_elements, nodes_velocity=velocity)
+        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia if with_tip_inertia else 0.0,
+                                            nodeNumber=nodes[-1]))
+        return SC, mbs, nodes
+
+    # linearised eigenfrequencies, hub node's three coordinates fixed
+    SC, mbs, nodes = build(None)
+    mbs.Assemble()
+    f_eig, _ = mbs.ComputeODE2Eigenvalues(exu.SimulationSettings(), useSparseSolver=False,
+                                          constrainedCoordinates=[0, 1, 2], convert2Frequencies=True)
+    # time response, hub clamped by coordinate constraints to ground
+    SC, mbs, nodes = build(vel)
+    g = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+    mg = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=g, coordinate=0))
+    for k in range(3):
+        mk = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=k))
+        mbs.AddObject(eii.CoordinateConstraint(markerNumbers=[mg, mk]))
+    sens = mbs.AddSensor(eii.SensorNode(nodeNumber=nodes[-1], outputVariableType=exu.OutputVariableType.Position,
+                                        storeInternal=True, writeToFile=False))
+    mbs.Assemble()
+    ss, stype = _settings(t_end, step, "trapezoidal")
+    mbs.SolveDynamic(ss, solverType=stype)
+    d = mbs.GetSensorStoredData(sens)
+    c, s = math.cos(angle), math.sin(angle)
+    w = -s * d[:, 1] + c * d[:, 2]                                 # transverse tip displacement
+    t = d[:, 0]
+    up = np.nonzero((w[:-1] < 0) & (w[1:] >= 0))[0]                # upward zero crossings
+    tc = t[up] - w[up] * (t[up + 1] - t[up]) / (w[up + 1] - w[up])
+    period = np.polyfit(np.arange(tc.size), tc, 1)[0]
+    return 1.0 / period, np.asarray(f_eig[:3]), float(np.abs(w).max())
+
+
+def rigid_two_link(links, t_samples, tau_samples, q0, t_end, dt_out):
+    """Closed-form rigid two-link arm (relative angles, uniform links, hubs, tip masses, rotary
+    inertias), integrated with scipy; returns (t, tip (n_t, 2), q (n_t, 2))."""
+    from scipy.integrate import solve_ivp
+    l1, l2 = links
+    a = l1.length
+    I1 = l1.mass_per_length * a**3 / 3 + l1.tip_mass * a**2 + l1.hub_inertia + l1.tip_inertia
+    m2 = l2.hub_mass + l2.mass_per_length * l2.length + l2.tip_mass
+    s2 = l2.mass_per_length * l2.length**2 / 2 + l2.tip_mass * l2.length
+    I2 = l2.mass_per_length * l2.length**3 / 3 + l2.tip_mass * l2.length**2 + l2.hub_inertia + l2.tip_inertia
+    tau = _Torque(t_samples, tau_samples)
+
+    def rhs(t, x):
+        q1, q2, w1, w2 = x
+        c, sn = math.cos(q2), math.sin(q2)
+        M = np.array([[I1 + I2 + m2 * a**2 + 2 * s2 * a * c, I2 + s2 * a * c], [I2 + s2 * a * c, I2]])
+        h = s2 * a * sn
+        bias = np.array([-h * (2 * w1 * w2 + w2**2), h * w1**2])
+        acc = np.linalg.solve(M, np.array([tau(t, 0), tau(t, 1)]) - bias)
+        return [w1, w2, acc[0], acc[1]]
+
+    grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    sol = solve_ivp(rhs, (0.0, grid[-1]), [q0[0], q0[1], 0.0, 0.0], t_eval=grid, rtol=1e-11, atol=1e-12,
+                    max_step=float(np.min(np.diff(t_samples))), method="DOP853")
+    q = sol.y[:2].T
+    tip = np.column_stack([a * np.cos(q[:, 0]) + l2.length * np.cos(q.sum(1)),
+                           a * np.sin(q[:, 0]) + l2.length * np.sin(q.sum(1))])
+    return grid, tip, q
+
+
+# --------------------------------------------------------------------------------------------
+# flexmotion side
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class FlexRun:
+    name: str
+    t: np.ndarray
+    tip: np.ndarray
+    q: np.ndarray                 # (n_t, 2) joint angles
+    tip_deflection: np.ndarray    # (n_t, 2) w_i(l_i)
+    max_deflection: np.ndarray    # (2,) max over time and x of |w_i(x)|
+    build_s: float
+    simulate_s: float
+    integrator_s: float
+    n_modes: tuple
+
+
+def run_flexmotion(name, links, options, t_samples, tau_samples, q0, t_end, dt_out) -> FlexRun:
+    from flexmotion.arm.model import ArmModel
+    from flexmotion.arm.simulate import simulate
+    t0 = time.perf_counter()
+    model = ArmModel(links, options)
+    build_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = simulate(model, t_samples, tau_samples, q0, t_end, dt_out)
+    simulate_s = time.perf_counter() - t0
+    N = model.n_joints
+    qe = res.q[:, N:]
+    defl_tip, defl_max, o = [], [], 0
+    for lm, k in zip(model.reduced, model.n_modes):
+        e = qe[:, o:o + k]
+        o += k
+        xs = np.linspace(0.0, lm.spec.length, 61)
+        W = lm._field(xs, 0) @ e.T                                 # (x, t)
+        defl_tip.append(e @ lm.tip_deflection)
+        defl_max.append(np.abs(W).max())
+    return FlexRun(name, res.t, res.tip, res.q[:, :N], np.column_stack(defl_tip), np.array(defl_max),
+                   build_s, simulate_s, res.wall_time_s, tuple(model.n_modes))
+
+
+# --------------------------------------------------------------------------------------------
+# comparison
+# --------------------------------------------------------------------------------------------
+
+def path_difference(t, a, b, window=None):
+    """(max, RMS) of |a(t) − b(t)| [m] over the samples in ``window`` (all if None)."""
+    d = np.linalg.norm(np.asarray(a) - np.asarray(b), axis=1)
+    if window is not None:
+        sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+        d = d[sel]
+    return float(d.max()), float(np.sqrt(np.mean(d**2)))
+
+
+def _mm(x):
+    return f"{x * 1e3:8.3f}"
+
+
+def load_inputs(torque_file):
+    from flexmotion.arm.model import ArmModel
+    from flexmotion.arm.trajectory import rigid_ik, rigid_joint_trajectory, rigid_torques, straight_line
+    from flexmotion.io.arm_config import load_arm_config, load_torques
+    cfg = load_arm_config(EXAMPLE)
+    model = ArmModel(cfg.link_specs(), cfg.options())
+    mv = cfg.move
+    if torque_file:
+        t_s, tau_s = load_torques(torque_file, model.n_joints)
+        source = torque_file
+    else:  # the same computation as `flexmotion arm rigid-torques`
+        t_s = np.arange(0.0, mv.t0 + mv.duration + mv.t_after + 0.5 * mv.dt, mv.dt)
+        x, xd, xdd = straight_line(t_s, mv.start, mv.end, mv.t0, mv.duration)
+        q, qd, qdd = rigid_joint_trajectory(model, t_s, x, xd, xdd, mv.elbow_guess)
+        tau_s = rigid_torques(model, q, qd, qdd)
+        source = "computed in-process (= flexmotion arm rigid-torques)"
+    q0 = rigid_ik(model, mv.start, mv.elbow_guess)
+    return cfg, t_s, tau_s, q0, source
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--torques", default=None, help="CSV t,tau1,tau2 (default: compute as `flexmotion arm rigid-torques`)")
+    ap.add_argument("--elements", type=int, default=8, help="quadratic Exudyn elements per link (reference run)")
+    ap.add_argument("--step", type=float, default=1e-3, help="Exudyn time step [s] (reference run)")
+    ap.add_argument("--skip-checks", action="store_true", help="skip the independent checks (a), (b)")
+    args = ap.parse_args(argv)
+
+    cfg, t_s, tau_s, q0, source = load_inputs(args.torques)
+    links = cfg.link_specs()
+    mv = cfg.move
+    t_end, dt_out = float(t_s[-1]), 0.005
+    move = (mv.t0, mv.t0 + mv.duration)
+    print(f"torques: {source}; {t_s.size} samples to {t_end:g} s, max |tau| = "
+          + ", ".join(f"{v:.3f}" for v in np.abs(tau_s).max(0)) + " N*m")
+    print(f"q0 = ({q0[0]:.4f}, {q0[1]:.4f}) rad (rigid IK of {mv.start}), at rest, undeformed, no gravity")
+
+    # ---- (a), (b): the Exudyn model on its own ------------------------------------------------
+    if not args.skip_checks:
+        print("\n(a) one link clamped to a fixed hub, tip mass (J_t = 0), small free vibration")
+        for i, spec in enumerate(links):
+            theory = cantilever_tip_mass_frequency(spec, 1)[0]
+            for ne in (4, 8):
+                f_t, f_eig, amp = exudyn_cantilever_frequency(spec, ne)
+                print(f"  link {i + 1}, {ne} el.: f1 theory {theory:.5f} Hz | Exudyn free vibration {f_t:.5f} Hz "
+                      f"({(f_t / theory - 1) * 100:+.3f} %), eigenvalue {f_eig[0]:.5f} Hz ({(f_eig[0] / theory - 1) * 100:+.4f} %)"
+                      f"; amplitude {amp * 1e6:.0f} um")
+        print("\n(b) links with E x 1e4 under the same torques vs closed-form rigid two-link arm")
+        t_r, tip_r, q_r = rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)
+        line = np.array(mv.start) + (np.array(mv.end) - np.array(mv.start)) * \
+            np.clip((t_r - mv.t0) / mv.duration - np.sin(2 * np.pi * np.clip((t_r - mv.t0) / mv.duration, 0, 1)) / (2 * np.pi), 0, 1)[:, None]
+        mx, rms = path_difference(t_r, tip_r, line)
+        print(f"  rigid arm vs the planned straight line: max {_mm(mx)} mm, RMS {_mm(rms)} mm (checks torque/IK conventions)")
+        stiff = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, args.elements, args.step, links, modulus_factor=1e4)
+        mx, rms = path_difference(t_r, stiff.tip, tip_r)
+        dq = np.abs(stiff.q - q_r).max(0)
+        print(f"  Exudyn stiff vs rigid: tip max {_mm(mx)} mm, RMS {_mm(rms)} mm; max |dq| = {dq[0]:.2e}, {dq[1]:.2e} rad")
+
+    # ---- Exudyn reference and its convergence ---------------------------------------------------
+    print("\nExudyn reference (geometrically exact 2D beams, quadratic elements)")
+    runs = {}
+    for key, ne, h, solver in (("ref", args.elements, args.step, "alpha"),
+                               ("mesh", 2 * args.elements, args.step, "alpha"),
+                               ("time", args.elements, args.step / 2, "alpha"),
+                               ("trap", args.elements, args.step, "trapezoidal")):
+        r = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, ne, h, links, solver=solver)
+        runs[key] = r
+        print(f"  {key:5s}: {ne:3d} el./link, step {h * 1e3:.2f} ms, {solver:11s}: build {r.build_s:6.3f} s, "
+              f"simulate {r.simulate_s:6.3f} s")
+    ref = runs["ref"]
+    t = ref.t
+    for key, label in (("mesh", f"elements {args.elements} -> {2 * args.elements}"),
+                       ("time", f"step {args.step * 1e3:g} -> {args.step * 500:g} ms"),
+                       ("trap", "generalized-alpha -> trapezoidal (index 2)")):
+        mxm, rmsm = path_difference(t, runs[key].tip, ref.tip, move)
+        mxa, rmsa = path_difference(t, runs[key].tip, ref.tip)
+        print(f"  convergence, {label:42s}: tip change move max {_mm(mxm)} RMS {_mm(rmsm)} mm | "
+              f"0-{t_end:g} s max {_mm(mxa)} RMS {_mm(rmsa)} mm")
+    print(f"  max tip deflection (hub frame): link 1 {np.abs(ref.tip_deflection[:, 0]).max() * 1e3:.2f} mm, "
+          f"link 2 {np.abs(ref.tip_deflection[:, 1]).max() * 1e3:.2f} mm")
+
+    # ---- flexmotion variants ---------------------------------------------------------------------
+    base_opt = cfg.options()
+
+    def with_modes(m1, m2, ne):
+        return [dataclasses.replace(links[0], n_modes=m1, n_elements=ne),
+                dataclasses.replace(links[1], n_modes=m2, n_elements=ne)]
+
+    variants = [
+        ("paper config (loaded, fs on, 2+1)", links, base_opt),
+        ("cantilever basis, 2+1", links, dataclasses.replace(base_opt, basis="cantilever")),
+        ("foreshortening off, 2+1", links, dataclasses.replace(base_opt, foreshortening=False)),
+        ("loaded, fs on, 4+4 modes, 20 el.", with_modes(4, 4, 20), base_opt),
+        ("loaded, fs on, 6+6 modes, 20 el.", with_modes(6, 6, 20), base_opt),
+        ("cantilever, fs on, 6+6, 20 el.", with_modes(6, 6, 20), dataclasses.replace(base_opt, basis="cantilever")),
+        ("loaded, fs off, 6+6, 20 el.", with_modes(6, 6, 20), dataclasses.replace(base_opt, foreshortening=False)),
+    ]
+    print("\nflexmotion vs Exudyn reference: |tip_flexmotion - tip_Exudyn| [mm]")
+    print(f"  {'variant':36s} {'move max':>9s} {'move RMS':>9s} {'all max':>9s} {'all RMS':>9s} "
+          f"{'build s':>8s} {'sim s':>7s} {'max|dq| mrad':>13s} {'max|w| mm (1, 2)':>17s}")
+    results = []
+    for name, lk, opt in variants:
+        fr = run_flexmotion(name, lk, opt, t_s, tau_s, q0, t_end, dt_out)
+        if not np.allclose(fr.t, t):
+            raise RuntimeError("output grids differ")
+        mxm, rmsm = path_difference(t, fr.tip, ref.tip, move)
+        mxa, rmsa = path_difference(t, fr.tip, ref.tip)
+        dq = np.abs(fr.q - ref.q).max() * 1e3
+        results.append((fr, mxm, rmsm, mxa, rmsa))
+        print(f"  {name:36s} {_mm(mxm):>9s} {_mm(rmsm):>9s} {_mm(mxa):>9s} {_mm(rmsa):>9s} "
+              f"{fr.build_s:8.3f} {fr.simulate_s:7.3f} {dq:13.3f} "
+              f"{fr.max_deflection[0] * 1e3:8.2f} {fr.max_deflection[1] * 1e3:7.2f}")
+
+    # tip deflection of each link against Exudyn's, paper config and the 6+6 model
+    for fr, *_ in (results[0], results[4]):
+        d = np.abs(fr.tip_deflection - ref.tip_deflection).max(0)
+        print(f"  link tip deflections, {fr.name}: max |w_fm(l) - w_ex(l)| = {d[0] * 1e3:.3f}, {d[1] * 1e3:.3f} mm "
+              f"(peaks fm {np.abs(fr.tip_deflection).max(0)[0] * 1e3:.2f}, {np.abs(fr.tip_deflection).max(0)[1] * 1e3:.2f}; "
+              f"Exudyn {np.abs(ref.tip_deflection).max(0)[0] * 1e3:.2f}, {np.abs(ref.tip_deflection).max(0)[1] * 1e3:.2f} mm)")
+    rigid_dev = path_difference(t, ref.tip, rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)[1], move)
+    print(f"\nfor scale: the Exudyn flexible tip departs from the rigid arm's by max {rigid_dev[0] * 1e3:.2f} mm "
+          f"(RMS {rigid_dev[1] * 1e3:.2f} mm) during the move")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
