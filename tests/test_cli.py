@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from flexmotion.cli import main
@@ -28,6 +29,16 @@ BOUND_KEYS = {"bandwidth_min", "head_error_min", "torque_max"}
 
 
 # --- helpers ---------------------------------------------------------------------------------
+
+def dense_worst_head_error(beta, xi):
+    """Worst head error of the example on a dense head-position grid (closed form)."""
+    from flexmotion.gantry import closed_form as cf
+    from flexmotion.io.gantry_config import load_gantry_config
+    cfg = load_gantry_config(EXAMPLE)
+    g, req = cfg.gantry(), cfg.requirements_obj()
+    w_a, P_a = g.inertia_loads(req.acceleration)
+    return float(np.max(cf.worst_head_error(xi, beta, req.sync_error_normal, w_a, P_a, g.length, g.EI)))
+
 
 _HEADER = re.compile(r"^\[([A-Za-z_][\w.]*)\]\s*(#.*)?$")
 _KEY = re.compile(r"^([A-Za-z_][\w-]*)\s*=")
@@ -487,7 +498,10 @@ def test_error_json_two_methods_agree(capsys, beta):
     worst, worst_fe = data["worst_head_error_m"], data["worst_head_error_fe_m"]
     assert len(worst) == len(worst_fe) == len(data["xi"]) == 11
     assert all(isinstance(v, float) and v > 0 for v in worst)
-    assert data["max_head_error_m"] == max(worst)
+    # the maximum over the whole travel: at least the table's, and the dense-grid value
+    xi = np.linspace(0, 1, 20001)
+    assert data["max_head_error_m"] >= max(worst)
+    assert data["max_head_error_m"] == pytest.approx(dense_worst_head_error(float(beta), xi), rel=1e-9)
     assert worst_fe == pytest.approx(worst, rel=1e-8)
 
 

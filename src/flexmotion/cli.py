@@ -7,11 +7,17 @@ status 2, with nothing written; a solver that fails exits with status 1.
 from __future__ import annotations
 
 import math
+import os
 import sys
 from pathlib import Path
 
-import click
-import numpy as np
+# The matrices here are small (hundreds of DOFs): a threaded BLAS only contends for the cores,
+# and on a busy 2-core machine it made an eigensolve 40x slower. Set before numpy loads.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import click  # noqa: E402
+import numpy as np  # noqa: E402
 
 from . import __version__
 from .beam import BeamModelError
@@ -121,6 +127,7 @@ def error(file, beta, positions, as_json):
     """Head-error map over the travel at one beta: Eqs. (2)-(5) and Fig. 6."""
     from .gantry import closed_form as cf
     from .gantry import fe
+    from .gantry.design import ClosedFormMethod
     from .io.writers import dumps
 
     cfg, g, req = _load(file)
@@ -135,10 +142,12 @@ def error(file, beta, positions, as_json):
     rot = cf.rotational_error(xi, b, 0.0, req.sync_error_normal, g.length)
     e = req.sync_error_normal
     worst_fe = [fe.worst_head_error(g.beam, b, float(x), e, w_a, P_a) for x in xi]
+    # the maximum over the whole travel, not just these table rows
+    max_err = max(float(np.max(worst)), ClosedFormMethod(g).head_error(b, req))
     data = {"beta": b, "xi": xi, "delta_1": d1, "delta_2": d2, "inertial_deflection_m": dm,
             "worst_head_error_m": worst, "worst_head_error_fe_m": worst_fe,
             "rotation_at_sync_error_rad": rot, "sync_error_m": e, "acceleration_m_s2": req.acceleration,
-            "max_head_error_m": float(np.max(worst)), "head_error_limit_m": req.head_error_limit}
+            "max_head_error_m": max_err, "head_error_limit_m": req.head_error_limit}
     if as_json:
         click.echo(dumps(data))
         return
@@ -147,8 +156,8 @@ def error(file, beta, positions, as_json):
     for i, x in enumerate(xi):
         click.echo(f"{x:<6.3f}  {d1[i]:<7.4f}  {d2[i]:<7.4f}  {dm[i] * 1e6:<12.3f}  {worst[i] * 1e6:<16.3f}  "
                    f"{worst_fe[i] * 1e6:<8.3f}  {rot[i] * 1e6:.3f}")
-    verdict = "meets" if np.max(worst) <= req.head_error_limit else "EXCEEDS"
-    click.echo(f"max |e_F| = {np.max(worst) * 1e6:.3f} um: {verdict} the {req.head_error_limit * 1e6:g} um limit")
+    verdict = "meets" if max_err <= req.head_error_limit else "EXCEEDS"
+    click.echo(f"max |e_F| over the travel = {max_err * 1e6:.3f} um: {verdict} the {req.head_error_limit * 1e6:g} um limit")
 
 
 @cli.group()
@@ -189,6 +198,9 @@ def rigid_torques_cmd(file, out_file):
     from .arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques, straight_line
     from .io.writers import write_csv
 
+    target = Path(out_file)
+    if target.is_dir():
+        raise InputError(f"--out: {out_file!r} is a folder; give a CSV file name")
     cfg, model = _load_arm(file)
     if cfg.move is None:
         raise InputError(f"{file}: move: required for rigid-torques")
@@ -202,7 +214,10 @@ def rigid_torques_cmd(file, out_file):
         raise InputError(f"{file}: move: {exc}") from None
     tau = rigid_torques(model, q, qd, qdd)
     head = ["t"] + [f"tau{i + 1}" for i in range(model.n_joints)]
-    write_csv(out_file, head, np.column_stack([t, tau]))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.tmp")
+    write_csv(tmp, head, np.column_stack([t, tau]))
+    tmp.replace(target)
     click.echo(f"wrote {out_file}: {t.size} samples, max |tau| = "
                + ", ".join(f"{v:.3f}" for v in np.abs(tau).max(axis=0)) + " N*m")
 
@@ -228,6 +243,8 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out):
     cfg, model = _load_arm(file)
     t_s, tau_s = load_torques(torque_file, model.n_joints)
     t_end = _positive_option(t_end, "--t-end") or float(t_s[-1])
+    if t_end <= 0:
+        raise InputError(f"{torque_file}: the torques end at t = {t_s[-1]:g} s; give --t-end")
     dt_out = _positive_option(dt_out, "--dt-out")
     if q0 is not None:
         q0_r = _angles(q0, model.n_joints, "--q0")

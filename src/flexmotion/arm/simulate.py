@@ -63,8 +63,8 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     q0_r = np.asarray(q0_r, float)
     qe = model.static_equilibrium(q0_r) if qe0 is None else np.asarray(qe0, float)
     x0 = np.concatenate([q0_r, qe, np.zeros(n) if qd0 is None else np.asarray(qd0, float)])
-    grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
-    grid[-1] = min(grid[-1], t_end) if grid.size > 1 else grid[-1]
+    grid = np.arange(0.0, t_end, dt_out)
+    grid = np.append(grid[grid < t_end - 1e-9 * dt_out], t_end)
     tau = torque_function(t_samples, tau_samples)
     x = ca.SX.sym("x", 2 * n)
     t = ca.SX.sym("t")

@@ -82,7 +82,12 @@ class DrivingForce:
 def roll_split(M_g: float, car: Carriage) -> tuple[float, float]:
     """(M_LM, F_Bz): the roll moment the guide takes and the transverse screw force [N·m, N]."""
     M_LM = math.copysign(min(abs(M_g), car.lm_roll_capacity), M_g)
-    return M_LM, (M_g - M_LM) / car.e if car.e else 0.0
+    if M_LM == M_g:
+        return M_LM, 0.0
+    if car.e == 0:
+        raise ValueError("the roll moment exceeds the guide's rating and the screw has no lever "
+                         "(e = 0): nothing carries the rest")
+    return M_LM, (M_g - M_LM) / car.e
 
 
 def friction_force(R_LMx, R_LMz, M_LM: float, car: Carriage) -> float:

@@ -72,8 +72,8 @@ class DesignStudy:
 
 
 def _driving_summary(g: Gantry, beta: float, req: Requirements, n: int = 41) -> tuple[dict, list[str]]:
-    """Driving forces of both axes over the travel at β under the maximum acceleration and the
-    normal synchronous error (Eqs. (18)–(24))."""
+    """Driving forces of both axes over the travel at β under the maximum acceleration, with
+    the normal synchronous error either way round (the worse taken), Eqs. (18)–(24)."""
     car = g.carriage
     notes = []
     xi = g.travel_grid(n)
@@ -81,29 +81,37 @@ def _driving_summary(g: Gantry, beta: float, req: Requirements, n: int = 41) -> 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SelfLockingWarning)
         for x in xi:
-            l1, l2 = g.axis_loads(float(x), beta, req.acceleration, req.sync_error_normal)
-            r1, r2 = solve_driving_force(l1, car), solve_driving_force(l2, car)
-            F1.append(r1.F_By)
-            F2.append(r2.F_By)
-            cases.update((r1.case, r2.case))
-            locked |= r1.self_locking or r2.self_locking
+            worst = None
+            for sign in (1.0, -1.0):
+                l1, l2 = g.axis_loads(float(x), beta, req.acceleration, sign * req.sync_error_normal)
+                r1, r2 = solve_driving_force(l1, car), solve_driving_force(l2, car)
+                cases.update((r1.case, r2.case))
+                locked |= r1.self_locking or r2.self_locking
+                if worst is None or max(r1.F_By, r2.F_By) > max(worst):
+                    worst = (r1.F_By, r2.F_By)
+            F1.append(worst[0])
+            F2.append(worst[1])
     if caught:
         notes.append(str(caught[0].message))
     den_i, den_ii = self_locking_denominators(car)
-    alpha = req.acceleration / g.gravity
-    dF24 = driving_force_difference(xi, beta, alpha, car, g.length, g.weights()[1])
     F1, F2 = np.array(F1), np.array(F2)
+    if den_i > 0:
+        alpha = req.acceleration / g.gravity
+        dF24 = float(np.max(np.abs(driving_force_difference(xi, beta, alpha, car, g.length, g.weights()[1]))))
+    else:
+        dF24 = math.inf   # Eq. (24) has no meaning past self-locking
     for name, den in (("d - 2 e mu (case i)", den_i), ("d - 2 (e - s) mu (case ii)", den_ii)):
         if den <= 0:
             notes.append(f"self-locking: {name} = {den:.4g} m <= 0 (Eq. 23)")
         elif den < 0.2 * car.d:
             notes.append(f"close to self-locking: {name} = {den:.4g} m is under 20 % of d (Eq. 23)")
+    both = np.isfinite(F1) & np.isfinite(F2)
     return {
         "xi": xi.tolist(),
         "F_By_axis1_N": F1.tolist(), "F_By_axis2_N": F2.tolist(),
         "max_F_By_N": float(np.max(np.maximum(F1, F2))),
-        "max_difference_N": float(np.max(np.abs(F1 - F2))),
-        "max_difference_eq24_N": float(np.max(np.abs(dF24))),
+        "max_difference_N": float(np.max(np.abs(F1[both] - F2[both]))) if both.any() else math.inf,
+        "max_difference_eq24_N": dF24,
         "cases": sorted(cases), "self_locking": bool(locked),
         "denominators_m": {"case_i": den_i, "case_ii": den_ii},
     }, notes

@@ -51,8 +51,9 @@ class Gantry:
                    mismatch: float = 0.0) -> tuple[CarriageLoads, CarriageLoads]:
         """Loads on carriages 1 and 2 with the head at ξ: Eqs. (7)–(16).
 
-        The mismatch moment, Eq. (16), is added to both joints with the sign that makes it
-        worse (the paper sums the moments). The torsion M_t of Eq. (15) is shared by the two
+        ``mismatch`` is δ_y = g₂ − g₁ [m], Eq. (17), signed: its moment, Eq. (16), enters the
+        two joints with opposite signs (−M_δ at joint 1, +M_δ at joint 2 in the sign of
+        Eqs. (11)–(12), as the FE model shows). The torsion M_t of Eq. (15) is shared by the two
         joints as by a shaft fixed at both ends: (1−ξ)M_t and ξM_t (our assumption; the paper
         does not say how it divides).
         """
@@ -62,9 +63,9 @@ class Gantry:
         R_g1, R_g2 = cf.gravity_reactions(xi, w_g, P_g, self.length)
         M_a1, M_a2 = cf.inertial_joint_moments(xi, beta, w_a, P_a, self.length)
         M_g1, M_g2 = cf.gravity_moments(xi, w_g, P_g, self.length)
-        M_d = abs(float(cf.mismatch_moment(beta, mismatch, self.EI, self.length)))
+        M_d = float(cf.mismatch_moment(beta, mismatch, self.EI, self.length))
         M_t = cf.torsion_moment(P_g, P_a, self.head_offset_y, self.head_offset_z)
-        return (CarriageLoads(float(R_a1), float(R_g1), float(M_a1) + M_d, float(M_g1), (1 - xi) * M_t),
+        return (CarriageLoads(float(R_a1), float(R_g1), float(M_a1) - M_d, float(M_g1), (1 - xi) * M_t),
                 CarriageLoads(float(R_a2), float(R_g2), float(M_a2) + M_d, float(M_g2), xi * M_t))
 
     def __post_init__(self) -> None:

@@ -86,9 +86,9 @@ class ArmConfig(_Strict):
     def _lengths(self):
         n = len(self.links)
         if self.model.q0 is not None and len(self.model.q0) != n:
-            raise ValueError(f"model.q0 has {len(self.model.q0)} angles for {n} links")
+            raise ValueError(f"model.q0: {len(self.model.q0)} angles for {n} links")
         if self.move and self.move.elbow_guess is not None and len(self.move.elbow_guess) != n:
-            raise ValueError(f"move.elbow_guess has {len(self.move.elbow_guess)} angles for {n} links")
+            raise ValueError(f"move.elbow_guess: {len(self.move.elbow_guess)} angles for {n} links")
         return self
 
     def link_specs(self) -> list[LinkSpec]:
@@ -122,10 +122,14 @@ def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarra
         text = path.read_bytes().decode("utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
-    if not rows:
+    numbered = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
+                if r and any(c.strip() for c in r)]
+    if not numbered:
         raise InputError(f"{path}: empty torque file")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in numbered[0][1]]
+    dup = next((h for h in header if header.count(h) > 1), None)
+    if dup is not None:
+        raise InputError(f"{path}: duplicate column {dup!r}")
     need = ["t"] + [f"tau{i + 1}" for i in range(n_joints)]
     for name in need:
         if name not in header:
@@ -134,24 +138,27 @@ def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarra
     if extra:
         raise InputError(f"{path}: unknown column {extra[0]!r}")
     idx = [header.index(nm) for nm in need]
-    if len(rows) < 2:
+    body = numbered[1:]
+    if not body:
         raise InputError(f"{path}: no data rows")
-    data = np.empty((len(rows) - 1, len(need)))
-    for r, row in enumerate(rows[1:], start=2):
+    data = np.empty((len(body), len(need)))
+    lines = np.array([n for n, _ in body])
+    for k, (line, row) in enumerate(body):
         if len(row) != len(header):
-            raise InputError(f"{path}: line {r}: {len(row)} fields, expected {len(header)}")
+            raise InputError(f"{path}: line {line}: {len(row)} fields, expected {len(header)}")
         for j, c in enumerate(idx):
             try:
                 v = float(row[c])
             except ValueError:
-                raise InputError(f"{path}: line {r}, {need[j]}: not a number ({row[c].strip()!r})") from None
+                raise InputError(f"{path}: line {line}, {need[j]}: not a number ({row[c].strip()!r})") from None
             if not math.isfinite(v):
-                raise InputError(f"{path}: line {r}, {need[j]}: not finite ({row[c].strip()})")
-            data[r - 2, j] = v
+                raise InputError(f"{path}: line {line}, {need[j]}: not finite ({row[c].strip()})")
+            data[k, j] = v
     t = data[:, 0]
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if bad.size:
-        raise InputError(f"{path}: line {bad[0] + 3}, t: not increasing ({t[bad[0] + 1]:g} after {t[bad[0]]:g})")
+        k = bad[0] + 1
+        raise InputError(f"{path}: line {lines[k]}, t: not increasing ({t[k]:g} after {t[k - 1]:g})")
     if t[0] < 0:
-        raise InputError(f"{path}: line 2, t: must be >= 0")
+        raise InputError(f"{path}: line {lines[0]}, t: must be >= 0")
     return t, data[:, 1:]

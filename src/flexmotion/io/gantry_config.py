@@ -122,6 +122,12 @@ class CarriageConfig(_Strict):
     K_c: NonNegative = Field(description="roll moment to friction load factor [1/m]")
     lm_roll_capacity: Annotated[float, Field(gt=0)] = Field(math.inf, description="roll moment the guide takes [N m]")
 
+    @model_validator(mode="after")
+    def _lever(self):
+        if self.e == 0 and math.isfinite(self.lm_roll_capacity):
+            raise ValueError("e must be > 0 when lm_roll_capacity is finite (the screw takes the excess roll moment)")
+        return self
+
 
 class AnalysisConfig(_Strict):
     design_beta: BetaValue | None = Field(None, description="beta to evaluate in detail (default: middle of the window)")

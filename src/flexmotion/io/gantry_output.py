@@ -32,11 +32,16 @@ def study_to_dict(study: DesignStudy, config: dict | None = None, reference: dic
                  "clamped_fundamental_with_head_hz": study.clamped_fundamental_hz},
         "beta_bounds": {k: _val(w["closed_form"].bounds[k].value) for k in BOUND_KEYS},
         "beta_bounds_fe": {k: _val(w["fe"].bounds[k].value) for k in BOUND_KEYS},
+        # null above means either 'no beta meets it' or 'unbounded': the status says which
+        "beta_bounds_status": {k: w["closed_form"].bounds[k].status for k in BOUND_KEYS},
+        "beta_bounds_fe_status": {k: w["fe"].bounds[k].status for k in BOUND_KEYS},
         "feasible_beta": _window(w["closed_form"]),
         "feasible_beta_fe": _window(w["fe"]),
         "methods": {name: {"description": METHOD_TITLES.get(name, name),
                            "bounds": {k: b.to_dict() for k, b in win.bounds.items()},
                            "feasible_beta": _window(win),
+                           "admissible_intervals": [[lo, _val(hi)] for lo, hi in win.intervals],
+                           "notes": win.notes,
                            "lower_bound_set_by": win.lower_set_by,
                            "upper_bound_set_by": win.upper_set_by,
                            "conflicts": win.conflicts, "advice": win.advice}
@@ -60,7 +65,7 @@ def _fmt_beta(v) -> str:
         return "none"
     if math.isinf(v):
         return "inf"
-    return f"{v:.4f}"
+    return f"{v:.4g}"
 
 
 def summary_table(study: DesignStudy) -> str:
@@ -77,7 +82,9 @@ def summary_table(study: DesignStudy) -> str:
     lines = ["  ".join(c.ljust(wd) for c, wd in zip(r, widths)) for r in rows]
     lines.insert(1, "  ".join("-" * wd for wd in widths))
     p = study.point
-    lines += ["", f"at beta = {p.beta:.4g} (joint stiffness {p.joint_stiffness:.4g} N*m/rad):",
+    win = study.windows["fe"].feasible or study.windows["closed_form"].feasible
+    where = "" if win is not None and win[0] <= p.beta <= win[1] else ", OUTSIDE the feasible window"
+    lines += ["", f"at beta = {p.beta:.4g} (joint stiffness {p.joint_stiffness:.4g} N*m/rad{where}):",
               f"  fundamental (FE, head at worst position) {p.frequencies_fe_hz[0]:.2f} Hz",
               f"  worst head error {p.head_error_fe * 1e6:.2f} um (closed form {p.head_error_cf * 1e6:.2f} um)",
               f"  worst joint torque {p.joint_torque_fe:.1f} N*m (closed form {p.joint_torque_cf:.1f} N*m)"]

@@ -57,7 +57,7 @@ def _b(v) -> str:
         return "none"
     if isinstance(v, float) and math.isinf(v):
         return "∞"
-    return f"{v:.3f}"
+    return f"{v:.4g}"
 
 
 def _window_text(win) -> str:
@@ -72,8 +72,9 @@ def _le(a, b) -> bool:
 
 
 def _comparison(study, ref) -> list[str]:
-    """Where the corrected formulas and the FE model change the paper's conclusions, and why."""
-    w = study.windows
+    """Where the corrected formulas and the FE model change the published conclusions, and
+    why. Each sentence is written only when the numbers bear it out."""
+    w, g = study.windows, study.gantry
     cfb, feb = w["closed_form"].bounds, w["fe"].bounds
     out = []
 
@@ -83,46 +84,53 @@ def _comparison(study, ref) -> list[str]:
     bw = ref.get("bandwidth_min")
     if bw is not None:
         ex = w["exact_ratio"].bounds["bandwidth_min"].value
-        out.append(
-            f"- **Bandwidth bound.** Paper: β ≥ {bw:g}. Eq. (1) with f₀ = {study.clamped_fundamental_hz:.1f} Hz "
-            f"(clamped, head at its worst position) gives β ≥ {_b(cfb['bandwidth_min'].value)}"
-            f"{' (the paper read its value off Fig. 4)' if close(cfb['bandwidth_min'].value, bw) else ''}. "
-            f"But Eq. (1) is Harris's empirical ratio for a *bare* beam (within 2.4 % of the exact ratio for n = 1); "
-            f"the exact ratio gives β ≥ {_b(ex)}, and the FE model, in which the {study.gantry.head_mass:g} kg head "
-            f"itself sits on the beam, gives β ≥ {_b(feb['bandwidth_min'].value)}. With the head on the beam "
-            f"the fundamental is partly a mass-on-spring mode and its dependence on the end springs differs "
-            f"from a bare beam's, so the bare-beam ratio applied to the with-head frequency is "
-            + ("conservative here." if _le(feb['bandwidth_min'].value, cfb['bandwidth_min'].value)
-               else "unconservative here: use the FE bound."))
+        fe_v, cf_v = feb["bandwidth_min"].value, cfb["bandwidth_min"].value
+        text = (f"- **Bandwidth bound.** Published: β ≥ {bw:g}. Eq. (1) with f₀ = {study.clamped_fundamental_hz:.1f} Hz "
+                f"(clamped, head at its worst position) gives β ≥ {_b(cf_v)}"
+                + (" (close: the paper read its value off Fig. 4). " if close(cf_v, bw) else ". ")
+                + f"Eq. (1) is Harris's empirical ratio for a bare beam (within 2.4 % of the exact ratio for n = 1); "
+                f"the exact bare-beam ratio gives β ≥ {_b(ex)} and the FE model with the head on the beam β ≥ {_b(fe_v)}.")
+        if g.head_mass > 0 and fe_v is not None and cf_v is not None and not close(fe_v, cf_v, 0.01):
+            text += (" With the head on the beam the ratio of the fundamental to its clamped value is not the "
+                     "bare beam's, so the bare-beam ratio applied to the with-head frequency is "
+                     + ("conservative here." if fe_v <= cf_v else "unconservative here: use the FE bound."))
+        out.append(text)
     he = ref.get("head_error_min")
     if he is not None:
         pr = w["printed_eq2"].bounds["head_error_min"]
-        pr_text = (f"β ≥ {_b(pr.value)}" if pr.value is not None else
-                   f"no β at all (even clamped joints give {pr.at_beta_inf * 1e6:.1f} µm)")
         mid = study.midspan_head_error_min
-        out.append(
-            f"- **Head-error bound.** Paper: β ≥ about {he:g}. With Eq. (2) corrected (erratum E3) the bound is "
-            f"β ≥ {_b(cfb['head_error_min'].value)} for the worst head position over the travel, and the FE "
-            f"model agrees (β ≥ {_b(feb['head_error_min'].value)}). With the head held at midspan the bound "
-            f"is β ≥ {_b(mid)}{' (close to the paper' + chr(8217) + 's value)' if close(mid, he, 0.05) else ''}; but "
-            f"off midspan the delayed joint's influence function δᵢ exceeds ½ while the inertial deflection "
-            f"has barely fallen, so the worst position lies off centre (Fig. 11) and needs the stiffer joint. "
-            f"Eq. (2) as printed would give {pr_text}: its head term is too large by 1/(ξ(1−ξ)), at least a "
-            f"factor 4, so the paper's own figures cannot have used it: the misprint is typographical.")
+        worst = cfb["head_error_min"].value
+        text = (f"- **Head-error bound.** Published: β ≥ about {he:g}. With Eq. (2) corrected (erratum E3) the bound "
+                f"is β ≥ {_b(worst)} for the worst head position over the travel; the FE model gives "
+                f"β ≥ {_b(feb['head_error_min'].value)}. With the head held at mid-travel it is β ≥ {_b(mid)}"
+                + (" (close to the published value)" if close(mid, he, 0.05) else "") + ".")
+        if mid is not None and worst is not None and worst > mid * 1.001:
+            text += (" Off the middle the delayed joint's influence function δᵢ exceeds ½ while the inertial "
+                     "deflection has barely fallen, so the worst position lies off centre (Fig. 11) and needs "
+                     "the stiffer joint.")
+        if g.head_mass > 0 and req_accel(study) > 0:
+            pr_text = (f"β ≥ {_b(pr.value)}" if pr.value is not None else
+                       f"no β at all (at best {min(pr.at_beta_0, pr.at_beta_inf) * 1e6:.1f} µm)")
+            text += (f" Eq. (2) as printed would give {pr_text}: its head term is too large by 1/(ξ(1−ξ)), at "
+                     "least a factor 4.")
+            if pr.value is None and he is not None:
+                text += " The published bound cannot have come from the printed form: the misprint is typographical."
+        out.append(text)
     tq = ref.get("torque_max")
     if tq is not None:
-        out.append(
-            f"- **Torque bound.** Paper: β ≤ {tq:g}; here β ≤ {_b(cfb['torque_max'].value)} (FE "
-            f"{_b(feb['torque_max'].value)}). Eqs. (11), (12) and (16) are correct as printed.")
+        out.append(f"- **Torque bound.** Published: β ≤ {tq:g}; here β ≤ {_b(cfb['torque_max'].value)} "
+                   f"(FE {_b(feb['torque_max'].value)}). Eqs. (11), (12) and (16) are correct as printed.")
     if bw is not None and he is not None:
         cf_win, fe_win = w["closed_form"], w["fe"]
-        out.append(
-            f"- **What sets the lower bound.** The paper: the bandwidth (0.87 > 0.8). Here, with the "
-            f"corrected head error: `{cf_win.lower_set_by}` in the closed forms and `{fe_win.lower_set_by}` in "
-            f"the FE model. The window is {_window_text(cf_win)} by the closed forms and "
-            f"{_window_text(fe_win)} by FE"
-            + ("." if fe_win.feasible else ": closed."))
+        paper_sets = "the bandwidth" if bw >= he else "the head error"
+        out.append(f"- **What sets the lower bound.** Published: {paper_sets} ({max(bw, he):g}). Here: "
+                   f"`{cf_win.lower_set_by}` in the closed forms and `{fe_win.lower_set_by}` in the FE model. "
+                   f"The window is {_window_text(cf_win)} by the closed forms and {_window_text(fe_win)} by FE.")
     return out
+
+
+def req_accel(study) -> float:
+    return study.requirements.acceleration
 
 
 def design_report(study, data: dict, cfg, figures: list[str]) -> str:
@@ -132,7 +140,13 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
          "KSME Int. J. 17(4), 2003 (the paper's Fig. 10 procedure). SI units; β = k l/(6EI).", ""]
     L += ["## Result", "",
           f"- Closed forms (corrected): {_window_text(w['closed_form'])}",
-          f"- Finite-element model: {_window_text(w['fe'])}", ""]
+          f"- Finite-element model: {_window_text(w['fe'])}", "",
+          "Worst cases (the paper's Sec. 6): the head error with one joint delayed by the normal "
+          "synchronous error and the other on command, at the maximum acceleration, for the worst "
+          "head position over the travel; the joint torque as |M_a| (Eqs. (11)–(12)) plus |M_δy| "
+          "(Eq. (16)) at the abnormal mismatch, at the worse joint and head position.", ""]
+    for win in (w["closed_form"], w["fe"]):
+        L += [f"- Note ({win.method}): {n}" for n in win.notes]
     ref = cfg.reference.model_dump() if cfg.reference else {}
     L += ["| bound | requirement | " + " | ".join(METHOD_TITLES[n] for n in w) + (" | paper |" if ref else " |"),
           "|---|---|" + "---|" * len(w) + ("---|" if ref else "")]
@@ -190,7 +204,9 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
               f"{' — SELF-LOCKING' if d['self_locking'] else ' (no self-locking)'} |",
               "| driving-force difference, Eq. (24) | $\\Delta F_{By} = \\frac{d}{d-2e\\mu}\\{(\\alpha+\\mu) + [\\frac{2\\alpha\\beta}{1+\\beta}(1+\\mu\\frac{l}{d}) + \\mu(2+K_c l)]\\xi(1-\\xi)\\}(1-2\\xi)P_g$ | "
               f"max {d['max_difference_eq24_N']:.1f} N (equilibrium of both carriages: {d['max_difference_N']:.1f} N) |"]
-    L += ["", f"## The design at β = {p.beta:.4g}", "",
+    feasible = w["fe"].feasible or w["closed_form"].feasible
+    inside = feasible is not None and feasible[0] <= p.beta <= feasible[1]
+    L += ["", f"## The design at β = {p.beta:.4g}" + ("" if inside else " (OUTSIDE the feasible window)"), "",
           f"Joint stiffness k = 6EIβ/l = {p.joint_stiffness:.4g} N·m/rad.", "",
           "| mode | FE with head [Hz] | exact, bare beam [Hz] | Eq. (1) × f₀,ₙ [Hz] |", "|---|---|---|---|"]
     for i, (a, b, c) in enumerate(zip(p.frequencies_fe_hz, p.frequencies_bare_exact_hz, p.frequencies_harris_hz)):

@@ -19,7 +19,7 @@ from matplotlib.ticker import MaxNLocator
 from ..gantry import closed_form as cf
 from ..gantry import fe
 from ..gantry.carriage import driving_force_difference
-from ..gantry.design import ClosedFormMethod, DesignWindow, Requirements
+from ..gantry.design import ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements
 from ..gantry.system import Gantry
 
 UM = 1e6  # m -> µm
@@ -206,7 +206,8 @@ def head_error_figure(gantry: Gantry, requirements: Requirements, beta=None, xi=
     """Fig. 11 of the paper: worst head position error |e_F|, Eq. (5) with the corrected
     Eq. (2) (:func:`cf.worst_head_error`: one end delayed by the normal synchronous error at the
     maximum acceleration), in µm over (β, ξ), with the head-error limit drawn as a labelled
-    contour line. (The paper's figure was drawn with the printed, wrong Eq. (2).)"""
+    contour line. (Drawn with the corrected Eq. (2); the printed one, erratum E3, cannot
+    have been used for the paper's figure: it admits no β in the paper's example.)"""
     B, X = _beta_xi_grid(gantry, beta, xi)
     w_a, P_a = gantry.inertia_loads(requirements.acceleration)
     Z = UM * cf.worst_head_error(X, B, requirements.sync_error_normal, w_a, P_a,
@@ -233,13 +234,18 @@ _BOUND_PANEL = {"bandwidth_min": 0, "head_error_min": 1, "torque_max": 2}
 
 
 def design_bounds_figure(gantry: Gantry, requirements: Requirements,
-                         windows: Mapping[str, DesignWindow]) -> Figure:
+                         windows: Mapping[str, DesignWindow], fe_beta=None) -> Figure:
     """The design procedure of Fig. 10 (Sec. 6) vs β: fundamental frequency (Eq. (1) applied to
     the clamped fundamental with the head), worst head error (Eq. (5)) and joint torque
     (Eqs. (11)–(12) with (16)) of the closed-form method, each with its requirement as a
-    horizontal line. The closed-form feasible window (``windows["closed_form"]``) is shaded; each
-    finite bound of each window is a vertical line on its panel, one line style per window."""
-    beta = np.logspace(-2, 1, 61)
+    horizontal line; the bandwidth also by the exact bare-beam ratio and by FE (markers at
+    ``fe_beta``, default 9 points). The closed-form feasible window is shaded; each finite bound
+    of each window is a vertical line on its panel, one line style per window."""
+    finite = [b.value for w in windows.values() for b in w.bounds.values()
+              if b.value is not None and 0 < b.value < np.inf]
+    lo_axis = min([1e-2] + [0.5 * v for v in finite])
+    hi_axis = max([10.0] + [2.0 * v for v in finite])
+    beta = np.logspace(np.log10(lo_axis), np.log10(hi_axis), 61)
     method = ClosedFormMethod(gantry)
     values = (
         np.array([method.fundamental_hz(b) for b in beta]),
@@ -255,10 +261,21 @@ def design_bounds_figure(gantry: Gantry, requirements: Requirements,
     axes = [fig.add_subplot(3, 1, 1)]
     axes += [fig.add_subplot(3, 1, k, sharex=axes[0]) for k in (2, 3)]
     for ax, y, lim, ylabel, rlabel in zip(axes, values, limits, ylabels, req_labels):
-        ax.plot(beta, y, "-", color="k", lw=1.5, label="closed form")
+        ax.plot(beta, y, "-", color="k", lw=1.5, label="closed form" + (" (Eq. (1))" if ax is axes[0] else ""))
         ax.axhline(lim, color="C1", lw=1.2, label=rlabel)
         ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
+
+    # the bandwidth by the exact bare-beam ratio, and by FE with the head at a few β
+    exact = ExactRatioMethod(gantry)
+    axes[0].plot(beta, [exact.fundamental_hz(b) for b in beta], ":", color="0.3", lw=1.3,
+                 label="exact bare-beam ratio × f₀")
+    if fe_beta is None:
+        fe_beta = np.logspace(np.log10(beta[0]), np.log10(beta[-1]), 9)
+    if len(fe_beta):
+        fem = FEMethod(gantry, modal_elements=60)
+        axes[0].plot(fe_beta, [fem.fundamental_hz(b) for b in fe_beta], "o", mfc="none", color="C3",
+                     label="FE with the head (worst position)")
 
     cf_window = windows.get("closed_form")
     if cf_window is not None and cf_window.feasible is not None:
