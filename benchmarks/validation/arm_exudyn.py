@@ -95,7 +95,7 @@ def _add_beam(mbs, spec, p0, angle, n_elements, order=2, modulus_factor=1.0, nod
     return nodes
 
 
-def _settings(t_end, step, solver, spectral_radius=0.9, sensor_period=None, absolute_tolerance=1e-6):
+def _settings(t_end, step, solver, spectral_radius=0.9, sensor_period=None, newton_tolerance=1e-10):
     import exudyn as exu
     ss = exu.SimulationSettings()
     ti = ss.timeIntegration
@@ -104,11 +104,13 @@ def _settings(t_end, step, solver, spectral_radius=0.9, sensor_period=None, abso
     ti.verboseMode = 0
     ti.generalizedAlpha.spectralRadius = spectral_radius
     ti.adaptiveStep = True             # only used if Newton fails; never triggered in these runs
-    # At rest under zero torque the residual is round-off of the stiff axial terms (~1e-7 N);
-    # the default absolute tolerance (1e-10) cannot be met there and Newton would never converge
-    # (the floor scales with the stiffness, hence the tolerance with modulus_factor below).
-    ti.newton.relativeTolerance = 1e-10
-    ti.newton.absoluteTolerance = absolute_tolerance
+    # Newton convergence on the coordinate increment, not on the residual: at rest under zero
+    # torque the residual is round-off of the stiff axial terms and the default absolute
+    # residual tolerance cannot be met, while a looser one lets the error accumulate into a
+    # drift of the free-joint arm (tens of um over the rest phase with 16 elements/0.25 ms).
+    ti.newton.residualMode = 1
+    ti.newton.relativeTolerance = newton_tolerance
+    ti.newton.absoluteTolerance = newton_tolerance
     ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
     ss.solution.file.write = False
     ss.solution.sensors.writePeriod = step if sensor_period is None else sensor_period
@@ -172,7 +174,7 @@ def simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step,
             sensors[name + kind] = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=ovt,
                                                                 storeInternal=True, writeToFile=False))
     mbs.Assemble()
-    ss, stype = _settings(t_end, step, solver, absolute_tolerance=1e-6 * modulus_factor)
+    ss, stype = _settings(t_end, step, solver)
     build_s = time.perf_counter() - t_build
 
     t_sim = time.perf_counter()

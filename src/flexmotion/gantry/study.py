@@ -66,7 +66,7 @@ class DesignStudy:
     clamped_fundamental_hz: float
     bare_clamped_fundamental_hz: float
     point: DesignPoint
-    midspan_head_error_min: float | None = None   # head-error bound with the head held at ξ = 0.5
+    midspan_head_error_min: float | None = None   # head-error bound with the head held at mid-travel
     timings_s: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -184,7 +184,9 @@ def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n
 
 
 def midspan_head_error_bound(g: Gantry, req: Requirements) -> float | None:
-    """Head-error bound on β with the head held at midspan instead of the worst position."""
+    """Head-error bound on β with the head held at mid-travel (midspan for the full travel)
+    instead of at its worst position."""
     w_a, P_a = g.inertia_loads(req.acceleration)
-    err = lambda b: float(cf.worst_head_error(0.5, b, req.sync_error_normal, w_a, P_a, g.length, g.EI))
+    mid = 0.5 * (g.travel[0] + g.travel[1])
+    err = lambda b: float(cf.worst_head_error(mid, b, req.sync_error_normal, w_a, P_a, g.length, g.EI))
     return _bound("head_error_min", "lower", "", "m", err, req.head_error_limit).value
