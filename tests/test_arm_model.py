@@ -121,3 +121,13 @@ def test_partitioned_form_and_kinematics():
     J, J2 = np.hstack([Jr.full(), Je.full()]), np.hstack([Jr2.full(), Je2.full()])
     fd = (J2 - J) @ qd / h
     assert arm.gamma(q, qd).full().ravel() == pytest.approx(fd, rel=1e-4, abs=1e-8)
+
+
+def test_bdf_and_adams_integrators_agree():
+    arm = ArmModel([LINK1, LINK2])
+    t_s = np.array([0.0, 0.2, 0.5, 0.8])
+    tau_s = np.array([[0.0, 0.0], [1.5, 0.2], [-1.0, -0.1], [0.0, 0.0]])
+    a = simulate(arm, t_s, tau_s, [-0.5, 1.7], 1.0, 0.01, integrator="adams")
+    b = simulate(arm, t_s, tau_s, [-0.5, 1.7], 1.0, 0.01, integrator="bdf", rtol=1e-10, atol=1e-12)
+    assert a.stats["integrator"] == "adams" and b.stats["integrator"] == "bdf"
+    assert np.max(np.abs(a.tip - b.tip)) < 1e-7

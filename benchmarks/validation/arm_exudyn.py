@@ -103,7 +103,7 @@ def _settings(t_end, step, solver, spectral_radius=0.9, sensor_period=None, newt
     ti.numberOfSteps = int(round(t_end / step))
     ti.verboseMode = 0
     ti.generalizedAlpha.spectralRadius = spectral_radius
-    ti.adaptiveStep = True             # only used if Newton fails; never triggered in these runs
+    ti.adaptiveStep = False            # fixed step: a Newton failure is an error, not a silent step cut
     # Newton convergence on the coordinate increment, not on the residual: at rest under zero
     # torque the residual is round-off of the stiff axial terms and the default absolute
     # residual tolerance cannot be met, while a looser one lets the error accumulate into a

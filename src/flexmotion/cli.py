@@ -229,7 +229,9 @@ def rigid_torques_cmd(file, out_file):
 @click.option("--q0", default=None, help="initial joint angles, comma-separated [rad]")
 @click.option("--t-end", "t_end", type=float, default=None, help="end time [s] (default: last torque sample)")
 @click.option("--dt-out", "dt_out", type=float, default=0.005, show_default=True, help="output step [s]")
-def simulate(file, torque_file, out_dir, q0, t_end, dt_out):
+@click.option("--integrator", type=click.Choice(["auto", "bdf", "adams"]), default="auto", show_default=True,
+              help="CVODES BDF (stiff) or Adams (non-stiff); auto picks by the highest frequency")
+def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator):
     """Forward simulation from rest in static equilibrium under the given torques."""
     from .arm.simulate import SimulationError, simulate as run
     from .arm.trajectory import ReachError, rigid_ik
@@ -258,7 +260,7 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out):
     else:
         q0_r = [0.0] * model.n_joints
     try:
-        res = run(model, t_s, tau_s, q0_r, t_end, dt_out)
+        res = run(model, t_s, tau_s, q0_r, t_end, dt_out, integrator=integrator)
     except SimulationError as exc:
         raise SolverError(f"simulation: {exc}") from None
     head, data = res.columns()

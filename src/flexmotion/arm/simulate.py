@@ -55,10 +55,25 @@ def torque_function(t_samples: np.ndarray, tau_samples: np.ndarray) -> ca.Functi
     return ca.Function("tau", [t], [ca.vertcat(*cols)])
 
 
+STIFF_HZ = 100.0  # "auto": Adams below this highest linearised frequency, BDF above
+
+
+def highest_frequency_hz(model: ArmModel, x0: np.ndarray) -> float:
+    """Largest |eigenvalue|/2π of the linearised equations at x0 [Hz]."""
+    lam = np.linalg.eigvals(model.rhs_jac(x0, np.zeros(model.n_joints)).full())
+    return float(np.max(np.abs(lam))) / (2 * np.pi)
+
+
 def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
-             rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None) -> SimResult:
+             rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None,
+             integrator: str = "auto") -> SimResult:
     """Start at rest in static equilibrium at the joint angles ``q0_r`` (Eq. (2.6)) unless
-    ``qe0``/``qd0`` are given; return the states on a grid of step ``dt_out`` up to ``t_end``."""
+    ``qe0``/``qd0`` are given; return the states on a grid of step ``dt_out`` up to ``t_end``.
+
+    ``integrator``: "bdf" (CVODES variable-order BDF with Newton iterations and the exact
+    Jacobian: for stiff models, many or stiff modes), "adams" (CVODES Adams–Moulton with
+    functional iteration: several times faster on a non-stiff model such as the paper's 2 + 1
+    modes) or "auto" (Adams when the highest linearised frequency is below 100 Hz)."""
     N, n = model.n_joints, model.n
     q0_r = np.asarray(q0_r, float)
     qe = model.static_equilibrium(q0_r) if qe0 is None else np.asarray(qe0, float)
@@ -73,7 +88,13 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     # straight over a torque pulse that starts later.
     t_samples = np.asarray(t_samples, float)
     h_max = min([dt_out] + ([float(np.min(np.diff(t_samples)))] if t_samples.size > 1 else []))
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "max_step_size": h_max}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 500000, "max_step_size": h_max}
+    if integrator == "auto":
+        integrator = "adams" if highest_frequency_hz(model, x0) < STIFF_HZ else "bdf"
+    if integrator == "adams":
+        opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+    elif integrator != "bdf":
+        raise ValueError(f"integrator must be 'auto', 'bdf' or 'adams', got {integrator!r}")
     F = ca.integrator("arm", "cvodes", dae, 0.0, grid[1:].tolist(), opts)
     t0 = time.perf_counter()
     try:
@@ -84,5 +105,6 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     X = np.column_stack([x0, out["xf"].full()]).T
     q, qd = X[:, :n], X[:, n:]
     tips = model.tip.map(q.shape[0])(q.T).full().T
-    return SimResult(grid, q, qd, tips, N, wall, {k: v for k, v in F.stats().items()
-                                                   if isinstance(v, (int, float, bool))})
+    stats = {k: v for k, v in F.stats().items() if isinstance(v, (int, float, bool))}
+    stats["integrator"] = integrator
+    return SimResult(grid, q, qd, tips, N, wall, stats)
