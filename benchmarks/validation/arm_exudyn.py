@@ -1,6 +1,6 @@
 """Validate flexmotion's flexible two-link arm (Kim & Lee, Table 1) against Exudyn.
 
-    .venv/bin/python benchmarks/validation/arm_exudyn.py [--torques FILE] [--skip-checks]
+    .venv/bin/python benchmarks/validation/arm_exudyn.py [--torques FILE] [--skip-checks] [--diagnostics]
 
 Both codes get the same joint-torque history (the rigid-model inverse-dynamics torques of
 ``flexmotion arm rigid-torques examples/arm_paper.toml``, recomputed in-process if no file is
@@ -11,16 +11,16 @@ The Exudyn reference is a geometrically exact (Simo–Reissner) planar model:
 
 - each link is a chain of 3-node (quadratic) ``ObjectBeamGeometricallyExact2D`` elements on
   ``NodeRigidBody2D`` nodes, EA = E·A, EI = E·I, ρA, cross-section inertia ρI, and a shear
-  stiffness κGA (κ = 5/6, ν = 0.3) that is four orders of magnitude above what would matter for
-  these slender links (l/h ≈ 190–250);
+  stiffness κGA (κ = 5/6, ν = 0.3); for these slender links EI/(κGA·l²) ≈ 1e-5, so shear and
+  rotary inertia move the frequencies by ~1e-5 relative (Euler–Bernoulli to that level);
 - hub i is an ``ObjectRigidBody2D`` (M_h, J_h) on the link's first node and tip mass i one
   (M_t, J_t) on its last node: sharing the node is an exact rigid clamp (position and slope);
 - joint 1 is an ``ObjectJointRevolute2D`` between ground and hub 1, joint 2 one between link 1's
   last node (tip body 1) and hub 2 (a separate node at the same point);
 - τ1 is a ``LoadTorqueVector`` on hub 1; τ2 acts +τ2 on hub 2 and −τ2 on link 1's tip node;
   torques are linear between the CSV samples and held after the last;
-- time integration: generalized-α (index 3, spectral radius 0.9) with a fixed step; a
-  trapezoidal (index 2, undamped) run is the solver cross-check.
+- time integration: generalized-α (index 3, spectral radius 0.9) with a fixed step, Newton
+  converged on the increment; a trapezoidal (index 2, undamped) run is the solver cross-check.
 
 Before the comparison the script checks the Exudyn model on its own: (a) one link clamped to a
 fixed hub with its tip mass, small free vibration, first frequency against the frequency
@@ -325,6 +325,7 @@ class FlexRun:
     simulate_s: float
     integrator_s: float
     n_modes: tuple
+    method: str = ""
 
 
 def run_flexmotion(name, links, options, t_samples, tau_samples, q0, t_end, dt_out) -> FlexRun:
@@ -347,7 +348,7 @@ def run_flexmotion(name, links, options, t_samples, tau_samples, q0, t_end, dt_o
         defl_tip.append(e @ lm.tip_deflection)
         defl_max.append(np.abs(W).max())
     return FlexRun(name, res.t, res.tip, res.q[:, :N], np.column_stack(defl_tip), np.array(defl_max),
-                   build_s, simulate_s, res.wall_time_s, tuple(model.n_modes))
+                   build_s, simulate_s, res.wall_time_s, tuple(model.n_modes), str(res.stats.get("integrator", "")))
 
 
 # --------------------------------------------------------------------------------------------
@@ -387,12 +388,152 @@ def load_inputs(torque_file):
     return cfg, t_s, tau_s, q0, source
 
 
+def exudyn_arm_frequencies(links, q0, n_elements, n=6):
+    """Lowest n flexible natural frequencies [Hz] of the Exudyn arm linearised at rest at q0,
+    joints free (torque-driven arm), constraints kept by null-space projection."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    ground = mbs.AddObject(eii.ObjectGround())
+    th1 = float(q0[0])
+    n1 = _add_beam(mbs, links[0], (0.0, 0.0), th1, n_elements)
+    p1 = (links[0].length * math.cos(th1), links[0].length * math.sin(th1))
+    n2 = _add_beam(mbs, links[1], p1, th1 + float(q0[1]), n_elements)
+    for nodes, spec in zip((n1, n2), links):
+        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia, nodeNumber=nodes[0]))
+        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia, nodeNumber=nodes[-1]))
+    mg = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mg, mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[0]))]))
+    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[-1])),
+                                                           mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n2[0]))]))
+    mbs.Assemble()
+    f, _ = mbs.ComputeODE2Eigenvalues(exu.SimulationSettings(), useSparseSolver=False, ignoreAlgebraicEquations=False,
+                                      convert2Frequencies=True, useAbsoluteValues=True)
+    f = np.sort(np.asarray(f))
+    return f[f > 1e-2][:n]   # drop the two (numerically ~1e-4 Hz) rigid-body modes
+
+
+def flexmotion_arm_frequencies(model, q0, n=6):
+    """The same for a flexmotion ArmModel: eig(K, M(q0)) with K = ∂(∂V/∂q)/∂q at rest."""
+    import casadi as ca
+    import scipy.linalg
+    q = np.concatenate([np.asarray(q0, float), np.zeros(model.n_elastic)])
+    M = model.mass_matrix(q).full()
+    K = ca.Function("K", [model.q_sym], [ca.jacobian(model.elastic_force(model.q_sym), model.q_sym)])(q).full()
+    w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
+    f = np.sqrt(np.clip(w2, 0, None)) / (2 * math.pi)
+    return f[model.n_joints:model.n_joints + n]
+
+
+def _with_modes(links, m1, m2, ne):
+    return [dataclasses.replace(links[0], n_modes=m1, n_elements=ne),
+            dataclasses.replace(links[1], n_modes=m2, n_elements=ne)]
+
+
+def _compare_line(name, fr, ref, t, move):
+    mxm, rmsm = path_difference(t, fr.tip, ref.tip, move)
+    mxa, rmsa = path_difference(t, fr.tip, ref.tip)
+    dq = np.abs(fr.q - ref.q).max() * 1e3
+    return (f"  {name:36s} {_mm(mxm):>9s} {_mm(rmsm):>9s} {_mm(mxa):>9s} {_mm(rmsa):>9s} "
+            f"{fr.build_s:8.3f} {fr.simulate_s:7.3f} {dq:9.3f} "
+            f"{fr.max_deflection[0] * 1e3:8.2f} {fr.max_deflection[1] * 1e3:6.2f}")
+
+
+_TABLE_HEAD = (f"  {'variant':36s} {'move max':>9s} {'move RMS':>9s} {'all max':>9s} {'all RMS':>9s} "
+               f"{'build s':>8s} {'sim s':>7s} {'dq mrad':>9s} {'max|w| mm: 1':>13s} {'2':>6s}")
+
+
+class _quiet_c_output:
+    """Silence file descriptors 1 and 2 (C-level prints) inside a with block."""
+
+    def __enter__(self):
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self._null = os.open(os.devnull, os.O_WRONLY)
+        self._saved = [os.dup(1), os.dup(2)]
+        os.dup2(self._null, 1)
+        os.dup2(self._null, 2)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        for fd, saved in zip((1, 2), self._saved):
+            os.dup2(saved, fd)
+            os.close(saved)
+        os.close(self._null)
+        return False
+
+
+def diagnostics(cfg, t_s, tau_s, q0, t_end, dt_out, move, n_el, step):
+    """Evidence for the report (slow, ~6 min): error order in the deflection, the outboard
+    rotary inertia in the 'loaded' basis, and the mass matrix at large deflection."""
+    import flexmotion.arm.model as fm_model
+    from flexmotion.arm.model import ArmModel
+    from flexmotion.arm.simulate import SimulationError, simulate
+    links, opt = cfg.link_specs(), cfg.options()
+
+    print("\n[diag 1] error order: links E x k, flexmotion 6+6 (20 el.) vs Exudyn; a model exact to 2nd order in the")
+    print("         deflection w has tip/joint errors ~ w^3 / w^2, i.e. x8 / x4 per halving of E")
+    for k in (0.5, 1.0, 2.0):
+        lk = [dataclasses.replace(sp, modulus=sp.modulus * k) for sp in links]
+        ex = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n_el, step, lk)
+        fr = run_flexmotion(f"E x {k}", _with_modes(lk, 6, 6, 20), opt, t_s, tau_s, q0, t_end, dt_out)
+        mx, _ = path_difference(ex.t, fr.tip, ex.tip)
+        print(f"  E x {k:3.1f}: max |w1(l)| {np.abs(ex.tip_deflection[:, 0]).max() * 1e3:6.2f} mm; tip error {mx * 1e6:7.2f} um; "
+              f"max |dq1| {np.abs(fr.q - ex.q)[:, 0].max() * 1e3:6.3f} mrad; max |dw1(l)| "
+              f"{np.abs(fr.tip_deflection - ex.tip_deflection)[:, 0].max() * 1e3:6.3f} mm")
+
+    print("\n[diag 2] 'loaded' basis: link 1 is loaded with the outboard rotary inertia about its tip for a locked")
+    print("         elbow; the arm's elbow is torque-driven (free). Same run with mass-only outboard loading")
+    print("         (monkeypatched outboard_load, this process only):")
+    ref = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n_el, step, links)
+    print(f"    outboard load on link 1: {fm_model.outboard_load(links, 0)} (kg, kg m^2 about the tip)")
+    print(_TABLE_HEAD)
+    rows = [("loaded (as is), 2+1", links, opt), ("cantilever, 2+1", links, dataclasses.replace(opt, basis="cantilever")),
+            ("loaded (as is), 2+2", _with_modes(links, 2, 2, 10), opt),
+            ("cantilever, 2+2", _with_modes(links, 2, 2, 10), dataclasses.replace(opt, basis="cantilever"))]
+    for name, lk, o in rows:
+        print(_compare_line(name, run_flexmotion(name, lk, o, t_s, tau_s, q0, t_end, dt_out), ref, ref.t, move))
+    original = fm_model.outboard_load
+    fm_model.outboard_load = lambda lks, i: (original(lks, i)[0], lks[i].tip_inertia)
+    try:
+        for name, lk in (("loaded, mass-only outboard, 2+1", links), ("loaded, mass-only outboard, 2+2", _with_modes(links, 2, 2, 10))):
+            fr = run_flexmotion(name, lk, opt, t_s, tau_s, q0, t_end, dt_out)
+            print(_compare_line(name, fr, ref, ref.t, move))
+        print("    free-joint arm frequencies, mass-only 2+2 [Hz]:",
+              np.round(flexmotion_arm_frequencies(ArmModel(_with_modes(links, 2, 2, 10), opt), q0, 4), 3))
+    finally:
+        fm_model.outboard_load = original
+
+    print("\n[diag 3] large deflection: links E x 0.35, flexmotion 6+6 — smallest eigenvalue of M(q) along the run")
+    lk = _with_modes([dataclasses.replace(sp, modulus=sp.modulus * 0.35) for sp in links], 6, 6, 20)
+    model = ArmModel(lk, opt)
+    try:
+        with _quiet_c_output():                                    # CVODES prints its warnings from C
+            simulate(model, t_s, tau_s, q0, t_end, dt_out)
+        print("  (simulation succeeded)")
+    except SimulationError as exc:
+        print(f"  flexmotion simulate failed: {str(exc)[-75:]}")
+    with _quiet_c_output():
+        res = simulate(model, t_s, tau_s, q0, 0.654, 0.001)
+    for i in list(range(500, res.t.size - 1, 25)) + [res.t.size - 1]:
+        lam = np.linalg.eigvalsh(model.mass_matrix(res.q[i]).full()).min()
+        print(f"    t = {res.t[i]:.3f} s: e1 = {res.q[i, 2] * 1e3:7.2f} mm, min eig M(q) = {lam:.3e}")
+    ex = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n_el, step, lk)
+    print(f"  Exudyn, same links: runs through, max |w1(l)| = {np.abs(ex.tip_deflection[:, 0]).max() * 1e3:.1f} mm")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--torques", default=None, help="CSV t,tau1,tau2 (default: compute as `flexmotion arm rigid-torques`)")
     ap.add_argument("--elements", type=int, default=8, help="quadratic Exudyn elements per link (reference run)")
-    ap.add_argument("--step", type=float, default=1e-3, help="Exudyn time step [s] (reference run)")
+    ap.add_argument("--step", type=float, default=2.5e-4, help="Exudyn time step [s] (reference run)")
     ap.add_argument("--skip-checks", action="store_true", help="skip the independent checks (a), (b)")
+    ap.add_argument("--diagnostics", action="store_true", help="also run the slow diagnostics behind the report")
     args = ap.parse_args(argv)
 
     cfg, t_s, tau_s, q0, source = load_inputs(args.torques)
@@ -400,95 +541,96 @@ def main(argv=None):
     mv = cfg.move
     t_end, dt_out = float(t_s[-1]), 0.005
     move = (mv.t0, mv.t0 + mv.duration)
+    ne, h = args.elements, args.step
     print(f"torques: {source}; {t_s.size} samples to {t_end:g} s, max |tau| = "
           + ", ".join(f"{v:.3f}" for v in np.abs(tau_s).max(0)) + " N*m")
     print(f"q0 = ({q0[0]:.4f}, {q0[1]:.4f}) rad (rigid IK of {mv.start}), at rest, undeformed, no gravity")
 
     # ---- (a), (b): the Exudyn model on its own ------------------------------------------------
     if not args.skip_checks:
-        print("\n(a) one link clamped to a fixed hub, tip mass (J_t = 0), small free vibration")
+        print("\n(a) one link clamped to a fixed hub, tip mass (J_t = 0), small free vibration (trapezoidal, 0.2 ms)")
         for i, spec in enumerate(links):
             theory = cantilever_tip_mass_frequency(spec, 1)[0]
-            for ne in (4, 8):
-                f_t, f_eig, amp = exudyn_cantilever_frequency(spec, ne)
-                print(f"  link {i + 1}, {ne} el.: f1 theory {theory:.5f} Hz | Exudyn free vibration {f_t:.5f} Hz "
-                      f"({(f_t / theory - 1) * 100:+.3f} %), eigenvalue {f_eig[0]:.5f} Hz ({(f_eig[0] / theory - 1) * 100:+.4f} %)"
-                      f"; amplitude {amp * 1e6:.0f} um")
-        print("\n(b) links with E x 1e4 under the same torques vs closed-form rigid two-link arm")
+            for n in (4, ne):
+                f_t, f_eig, amp = exudyn_cantilever_frequency(spec, n)
+                print(f"  link {i + 1}, {n:2d} el.: theory {theory:.5f} Hz | Exudyn free vibration {f_t:.5f} Hz "
+                      f"({(f_t / theory - 1) * 100:+.4f} %), linearised {f_eig[0]:.5f} Hz ({(f_eig[0] / theory - 1) * 100:+.4f} %)"
+                      f"; tip amplitude {amp * 1e6:.0f} um")
+        print("\n(b) links with E x 1e4 under the same torques vs closed-form rigid two-link arm (scipy DOP853)")
         t_r, tip_r, q_r = rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)
-        line = np.array(mv.start) + (np.array(mv.end) - np.array(mv.start)) * \
-            np.clip((t_r - mv.t0) / mv.duration - np.sin(2 * np.pi * np.clip((t_r - mv.t0) / mv.duration, 0, 1)) / (2 * np.pi), 0, 1)[:, None]
+        s = np.clip((t_r - mv.t0) / mv.duration, 0, 1)
+        line = np.array(mv.start) + (np.array(mv.end) - np.array(mv.start)) * (s - np.sin(2 * np.pi * s) / (2 * np.pi))[:, None]
         mx, rms = path_difference(t_r, tip_r, line)
-        print(f"  rigid arm vs the planned straight line: max {_mm(mx)} mm, RMS {_mm(rms)} mm (checks torque/IK conventions)")
-        stiff = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, args.elements, args.step, links, modulus_factor=1e4)
+        print(f"  rigid arm vs the planned straight line: max {_mm(mx)} mm, RMS {_mm(rms)} mm (torque/IK conventions)")
+        stiff = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, ne, 1e-3, links, modulus_factor=1e4)
         mx, rms = path_difference(t_r, stiff.tip, tip_r)
         dq = np.abs(stiff.q - q_r).max(0)
-        print(f"  Exudyn stiff vs rigid: tip max {_mm(mx)} mm, RMS {_mm(rms)} mm; max |dq| = {dq[0]:.2e}, {dq[1]:.2e} rad")
+        print(f"  Exudyn E x 1e4 ({ne} el., 1 ms) vs rigid: tip max {_mm(mx)} mm, RMS {_mm(rms)} mm; "
+              f"max |dq| = {dq[0] * 1e3:.4f}, {dq[1] * 1e3:.4f} mrad")
 
     # ---- Exudyn reference and its convergence ---------------------------------------------------
-    print("\nExudyn reference (geometrically exact 2D beams, quadratic elements)")
+    print("\nExudyn reference: geometrically exact 2D beams (3-node elements), generalized-alpha rho_inf = 0.9")
     runs = {}
-    for key, ne, h, solver in (("ref", args.elements, args.step, "alpha"),
-                               ("mesh", 2 * args.elements, args.step, "alpha"),
-                               ("time", args.elements, args.step / 2, "alpha"),
-                               ("trap", args.elements, args.step, "trapezoidal")):
-        r = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, ne, h, links, solver=solver)
+    for key, n, hh, solver in (("ref", ne, h, "alpha"), ("mesh x2", 2 * ne, h, "alpha"), ("step /2", ne, h / 2, "alpha"),
+                               ("trapez.", ne, h, "trapezoidal"), ("1 ms", ne, 1e-3, "alpha")):
+        r = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n, hh, links, solver=solver)
         runs[key] = r
-        print(f"  {key:5s}: {ne:3d} el./link, step {h * 1e3:.2f} ms, {solver:11s}: build {r.build_s:6.3f} s, "
+        print(f"  {key:8s}: {n:3d} el./link, step {hh * 1e3:5.3f} ms, {solver:11s}: build {r.build_s:6.3f} s, "
               f"simulate {r.simulate_s:6.3f} s")
     ref = runs["ref"]
     t = ref.t
-    for key, label in (("mesh", f"elements {args.elements} -> {2 * args.elements}"),
-                       ("time", f"step {args.step * 1e3:g} -> {args.step * 500:g} ms"),
-                       ("trap", "generalized-alpha -> trapezoidal (index 2)")):
-        mxm, rmsm = path_difference(t, runs[key].tip, ref.tip, move)
-        mxa, rmsa = path_difference(t, runs[key].tip, ref.tip)
-        print(f"  convergence, {label:42s}: tip change move max {_mm(mxm)} RMS {_mm(rmsm)} mm | "
-              f"0-{t_end:g} s max {_mm(mxa)} RMS {_mm(rmsa)} mm")
-    print(f"  max tip deflection (hub frame): link 1 {np.abs(ref.tip_deflection[:, 0]).max() * 1e3:.2f} mm, "
+    print("  change against the reference (tip of link 2; joint angles; link tip deflections):")
+    for key in ("mesh x2", "step /2", "trapez.", "1 ms"):
+        r = runs[key]
+        mxm, rmsm = path_difference(t, r.tip, ref.tip, move)
+        mxa, rmsa = path_difference(t, r.tip, ref.tip)
+        print(f"    {key:8s}: tip move max {mxm * 1e6:7.3f} um RMS {rmsm * 1e6:7.3f} um | 0-{t_end:g} s max {mxa * 1e6:7.3f} um "
+              f"RMS {rmsa * 1e6:7.3f} um | max|dq| {np.abs(r.q - ref.q).max() * 1e3:.3f} mrad, "
+              f"max|dw| {np.abs(r.tip_deflection - ref.tip_deflection).max() * 1e3:.3f} mm")
+    print(f"  max link tip deflection in the hub frame: link 1 {np.abs(ref.tip_deflection[:, 0]).max() * 1e3:.2f} mm, "
           f"link 2 {np.abs(ref.tip_deflection[:, 1]).max() * 1e3:.2f} mm")
+    t_r, tip_r, _ = rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)
+    rd = path_difference(t, ref.tip, tip_r, move)
+    print(f"  for scale: flexible (Exudyn) vs rigid arm tip, during the move: max {rd[0] * 1e3:.3f} mm, RMS {rd[1] * 1e3:.3f} mm")
 
     # ---- flexmotion variants ---------------------------------------------------------------------
-    base_opt = cfg.options()
-
-    def with_modes(m1, m2, ne):
-        return [dataclasses.replace(links[0], n_modes=m1, n_elements=ne),
-                dataclasses.replace(links[1], n_modes=m2, n_elements=ne)]
-
+    base = cfg.options()
+    cant = dataclasses.replace(base, basis="cantilever")
+    nofs = dataclasses.replace(base, foreshortening=False)
     variants = [
-        ("paper config (loaded, fs on, 2+1)", links, base_opt),
-        ("cantilever basis, 2+1", links, dataclasses.replace(base_opt, basis="cantilever")),
-        ("foreshortening off, 2+1", links, dataclasses.replace(base_opt, foreshortening=False)),
-        ("loaded, fs on, 4+4 modes, 20 el.", with_modes(4, 4, 20), base_opt),
-        ("loaded, fs on, 6+6 modes, 20 el.", with_modes(6, 6, 20), base_opt),
-        ("cantilever, fs on, 6+6, 20 el.", with_modes(6, 6, 20), dataclasses.replace(base_opt, basis="cantilever")),
-        ("loaded, fs off, 6+6, 20 el.", with_modes(6, 6, 20), dataclasses.replace(base_opt, foreshortening=False)),
+        ("paper config (loaded, fs on, 2+1)", links, base),
+        ("cantilever basis, 2+1", links, cant),
+        ("foreshortening off, 2+1", links, nofs),
+        ("loaded, fs on, 4+4, 20 el.", _with_modes(links, 4, 4, 20), base),
+        ("loaded, fs on, 6+6, 20 el.", _with_modes(links, 6, 6, 20), base),
+        ("cantilever, fs on, 6+6, 20 el.", _with_modes(links, 6, 6, 20), cant),
+        ("loaded, fs off, 6+6, 20 el.", _with_modes(links, 6, 6, 20), nofs),
     ]
-    print("\nflexmotion vs Exudyn reference: |tip_flexmotion - tip_Exudyn| [mm]")
-    print(f"  {'variant':36s} {'move max':>9s} {'move RMS':>9s} {'all max':>9s} {'all RMS':>9s} "
-          f"{'build s':>8s} {'sim s':>7s} {'max|dq| mrad':>13s} {'max|w| mm (1, 2)':>17s}")
+    print("\nflexmotion vs Exudyn reference, |tip_flexmotion - tip_Exudyn| [mm]; move = "
+          f"{move[0]:g}-{move[1]:g} s, all = 0-{t_end:g} s; dq = max joint-angle difference; max|w| = flexmotion's")
+    print(_TABLE_HEAD)
     results = []
     for name, lk, opt in variants:
         fr = run_flexmotion(name, lk, opt, t_s, tau_s, q0, t_end, dt_out)
         if not np.allclose(fr.t, t):
             raise RuntimeError("output grids differ")
-        mxm, rmsm = path_difference(t, fr.tip, ref.tip, move)
-        mxa, rmsa = path_difference(t, fr.tip, ref.tip)
-        dq = np.abs(fr.q - ref.q).max() * 1e3
-        results.append((fr, mxm, rmsm, mxa, rmsa))
-        print(f"  {name:36s} {_mm(mxm):>9s} {_mm(rmsm):>9s} {_mm(mxa):>9s} {_mm(rmsa):>9s} "
-              f"{fr.build_s:8.3f} {fr.simulate_s:7.3f} {dq:13.3f} "
-              f"{fr.max_deflection[0] * 1e3:8.2f} {fr.max_deflection[1] * 1e3:7.2f}")
-
-    # tip deflection of each link against Exudyn's, paper config and the 6+6 model
-    for fr, *_ in (results[0], results[4]):
+        results.append(fr)
+        print(_compare_line(name, fr, ref, t, move))
+    print("  (flexmotion sim s = the whole simulate() call; CVODES alone [method]: "
+          + ", ".join(f"{fr.integrator_s:.2f} [{fr.method}]" for fr in results) + " s)")
+    for fr in (results[0], results[4]):
         d = np.abs(fr.tip_deflection - ref.tip_deflection).max(0)
-        print(f"  link tip deflections, {fr.name}: max |w_fm(l) - w_ex(l)| = {d[0] * 1e3:.3f}, {d[1] * 1e3:.3f} mm "
-              f"(peaks fm {np.abs(fr.tip_deflection).max(0)[0] * 1e3:.2f}, {np.abs(fr.tip_deflection).max(0)[1] * 1e3:.2f}; "
-              f"Exudyn {np.abs(ref.tip_deflection).max(0)[0] * 1e3:.2f}, {np.abs(ref.tip_deflection).max(0)[1] * 1e3:.2f} mm)")
-    rigid_dev = path_difference(t, ref.tip, rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)[1], move)
-    print(f"\nfor scale: the Exudyn flexible tip departs from the rigid arm's by max {rigid_dev[0] * 1e3:.2f} mm "
-          f"(RMS {rigid_dev[1] * 1e3:.2f} mm) during the move")
+        print(f"  link tip deflection w_i(l), {fr.name}: max |w_fm - w_ex| = {d[0] * 1e3:.3f}, {d[1] * 1e3:.3f} mm")
+
+    print("\nlinearised free-joint arm at q0 (torque-driven, joints free), lowest flexible frequencies [Hz]")
+    print(f"  {'Exudyn, ' + str(ne) + ' el./link':47s}:", np.round(exudyn_arm_frequencies(links, q0, ne, 4), 3))
+    print(f"  {'Exudyn, ' + str(2 * ne) + ' el./link':47s}:", np.round(exudyn_arm_frequencies(links, q0, 2 * ne, 4), 3))
+    from flexmotion.arm.model import ArmModel
+    for name, lk, opt in variants[:2] + variants[3:6]:
+        print(f"  flexmotion {name:36s}:", np.round(flexmotion_arm_frequencies(ArmModel(lk, opt), q0, 4), 3))
+
+    if args.diagnostics:
+        diagnostics(cfg, t_s, tau_s, q0, t_end, dt_out, move, ne, h)
     return 0
 
 
