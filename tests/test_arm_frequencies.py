@@ -42,33 +42,41 @@ def arm_frequencies(modes1: int, modes2: int, basis: str = "loaded", n_elements:
     return to_hz(locked), to_hz(free)
 
 
-@pytest.mark.parametrize("joints_free", [False, True])
-def test_enough_loaded_modes_reproduce_the_whole_arm_fe(joints_free):
+@pytest.mark.parametrize("joints_free,basis", [(False, "locked"), (True, "loaded")])
+def test_enough_modes_reproduce_the_whole_arm_fe(joints_free, basis):
+    """With the basis that matches the joints (held: "locked"; torque-driven: "loaded")."""
     ref = whole_arm_fe(joints_free)
-    locked, free = arm_frequencies(6, 6)
+    locked, free = arm_frequencies(6, 6, basis)
     got = free if joints_free else locked
     assert got[:3] == pytest.approx(ref, rel=1e-4)
 
 
-def test_modal_truncation_error_falls_as_modes_are_added():
+@pytest.mark.parametrize("basis", ["loaded", "locked", "cantilever"])
+def test_modal_truncation_error_falls_as_modes_are_added(basis):
     ref_l, ref_f = whole_arm_fe(False), whole_arm_fe(True)
     prev = None
     for m in (2, 3, 4, 6):
-        locked, free = arm_frequencies(m, m)
+        locked, free = arm_frequencies(m, m, basis)
         err = max(abs(locked[0] / ref_l[0] - 1), abs(free[0] / ref_f[0] - 1))
         assert prev is None or err <= prev
         prev = err
-    # the paper's choice (2 + 1 modes) holds the locked fundamental but not the free arm's
-    locked, free = arm_frequencies(2, 1)
-    assert abs(locked[0] / ref_l[0] - 1) < 1e-3
-    assert abs(free[0] / ref_f[0] - 1) > 0.1
 
 
-def test_loaded_basis_beats_the_bare_cantilever_basis():
-    ref = whole_arm_fe(False)
-    loaded, _ = arm_frequencies(2, 1, "loaded")
-    bare, _ = arm_frequencies(2, 1, "cantilever")
-    assert abs(loaded[0] / ref[0] - 1) < 0.1 * abs(bare[0] / ref[0] - 1)
+def test_the_papers_two_plus_one_modes():
+    """2 + 1 modes hold the locked arm's fundamental but not the free arm's."""
+    locked, _ = arm_frequencies(2, 1, "locked")
+    _, free = arm_frequencies(2, 1, "loaded")
+    assert abs(locked[0] / whole_arm_fe(False)[0] - 1) < 1e-3
+    assert abs(free[0] / whole_arm_fe(True)[0] - 1) > 0.1
+
+
+def test_loaded_bases_beat_the_bare_cantilever_basis():
+    ref_l, ref_f = whole_arm_fe(False), whole_arm_fe(True)
+    held, _ = arm_frequencies(2, 1, "locked")
+    bare_l, bare_f = arm_frequencies(2, 2, "cantilever")
+    _, free = arm_frequencies(2, 2, "loaded")
+    assert abs(held[0] / ref_l[0] - 1) < 0.01 * abs(arm_frequencies(2, 1, "cantilever")[0][0] / ref_l[0] - 1)
+    assert abs(free[0] / ref_f[0] - 1) < 0.1 * abs(bare_f[0] / ref_f[0] - 1)
 
 
 def test_static_equilibrium_under_gravity_matches_whole_arm_fe():

@@ -131,3 +131,12 @@ def test_bdf_and_adams_integrators_agree():
     b = simulate(arm, t_s, tau_s, [-0.5, 1.7], 1.0, 0.01, integrator="bdf", rtol=1e-10, atol=1e-12)
     assert a.stats["integrator"] == "adams" and b.stats["integrator"] == "bdf"
     assert np.max(np.abs(a.tip - b.tip)) < 1e-7
+
+
+def test_jit_compiled_equations_give_the_same_motion():
+    arm = ArmModel([LINK1, LINK2])
+    t_s = np.array([0.0, 0.2, 0.5])
+    tau_s = np.array([[0.0, 0.0], [1.0, 0.1], [0.0, 0.0]])
+    a = simulate(arm, t_s, tau_s, [-0.5, 1.7], 0.5, 0.01)
+    b = simulate(arm, t_s, tau_s, [-0.5, 1.7], 0.5, 0.01, jit=True)
+    assert b.stats["jit"] and np.max(np.abs(a.q - b.q)) < 1e-9

@@ -597,6 +597,7 @@ def main(argv=None):
     base = cfg.options()
     cant = dataclasses.replace(base, basis="cantilever")
     nofs = dataclasses.replace(base, foreshortening=False)
+    lock = dataclasses.replace(base, basis="locked")
     variants = [
         ("paper config (loaded, fs on, 2+1)", links, base),
         ("cantilever basis, 2+1", links, cant),
@@ -605,6 +606,9 @@ def main(argv=None):
         ("loaded, fs on, 6+6, 20 el.", _with_modes(links, 6, 6, 20), base),
         ("cantilever, fs on, 6+6, 20 el.", _with_modes(links, 6, 6, 20), cant),
         ("loaded, fs off, 6+6, 20 el.", _with_modes(links, 6, 6, 20), nofs),
+        ("loaded, fs on, 2+2", _with_modes(links, 2, 2, 10), base),
+        ("loaded, fs on, 3+2", _with_modes(links, 3, 2, 10), base),
+        ("locked basis, 2+1", links, lock),
     ]
     print("\nflexmotion vs Exudyn reference, |tip_flexmotion - tip_Exudyn| [mm]; move = "
           f"{move[0]:g}-{move[1]:g} s, all = 0-{t_end:g} s; dq = max joint-angle difference; max|w| = flexmotion's")

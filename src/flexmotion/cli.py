@@ -231,7 +231,8 @@ def rigid_torques_cmd(file, out_file):
 @click.option("--dt-out", "dt_out", type=float, default=0.005, show_default=True, help="output step [s]")
 @click.option("--integrator", type=click.Choice(["auto", "bdf", "adams"]), default="auto", show_default=True,
               help="CVODES BDF (stiff) or Adams (non-stiff); auto picks by the highest frequency")
-def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator):
+@click.option("--jit", is_flag=True, help="compile the equations to C first (needs a C compiler)")
+def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
     """Forward simulation from rest in static equilibrium under the given torques."""
     from .arm.simulate import SimulationError, simulate as run
     from .arm.trajectory import ReachError, rigid_ik
@@ -260,7 +261,7 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator):
     else:
         q0_r = [0.0] * model.n_joints
     try:
-        res = run(model, t_s, tau_s, q0_r, t_end, dt_out, integrator=integrator)
+        res = run(model, t_s, tau_s, q0_r, t_end, dt_out, integrator=integrator, jit=jit)
     except SimulationError as exc:
         raise SolverError(f"simulation: {exc}") from None
     head, data = res.columns()

@@ -6,10 +6,16 @@ carrying a tip mass M_t with rotary inertia J_t at x = l. Its transverse deflect
 link's floating frame is w(x, t) = Σ_k φ_k(x) e_k(t), with φ_k the lowest modes of the link's
 FE model clamped at the hub. The basis is either
 
-- ``"cantilever"``: the bare clamped–free beam (the quick model of the paper's kind), or
-- ``"loaded"`` (default): clamped–free with the tip carrying what it carries in the arm: its own
-  tip mass and inertia plus everything outboard (next hubs, links, tips) lumped at the tip, with
-  the outboard rotary inertia taken about the tip for the arm stretched straight.
+- ``"cantilever"``: the bare clamped–free beam (the quick model of the paper's kind),
+- ``"loaded"`` (default): clamped–free with the tip carrying what it carries in a torque-driven
+  arm: its own tip mass and inertia, plus the mass of everything outboard (next hubs, links,
+  tips) lumped at the tip. The outboard rotary inertia is not: the next joint turns freely
+  under its torque, so the tip section does not drag the outboard links' rotation with it, or
+- ``"locked"``: as "loaded" but with the outboard links' rotary inertia about the tip (arm
+  stretched straight) added too, the loading of a link whose outboard joints are held.
+
+Against a geometrically exact code (benchmarks/validation/) "loaded" is the best of the three
+for the open-loop torque-driven arm; "locked" suits joints held by stiff servos.
 
 Each φ_k is scaled to a unit largest deflection, so e_k is a deflection in metres.
 """
@@ -25,6 +31,7 @@ from ..beam import BeamModel, Section
 from ..beam import elements
 
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(5)   # exact for the degree-8 integrands here
+BASES = ("loaded", "locked", "cantilever")
 
 
 @dataclass(frozen=True)
@@ -99,9 +106,10 @@ class LinkModes:
         return np.einsum("ij,ijk->ik", N, self.shapes[dofs])
 
 
-def outboard_load(links: list[LinkSpec], i: int) -> tuple[float, float]:
-    """Mass [kg] and rotary inertia about link i's tip [kg·m²] of everything outboard of link
-    i (arm stretched straight, links rigid), plus link i's own tip mass and inertia."""
+def outboard_load(links: list[LinkSpec], i: int, basis: str = "loaded") -> tuple[float, float]:
+    """Tip loading of link i's mode basis: mass [kg] and rotary inertia [kg·m²] at its tip.
+    Link i's own tip mass and inertia plus the outboard mass; for ``basis="locked"`` also the
+    outboard rotary inertia about the tip (arm stretched straight, links rigid)."""
     mass, inertia = links[i].tip_mass, links[i].tip_inertia
     x0 = 0.0  # distance of the current joint from link i's tip
     for spec in links[i + 1:]:
@@ -111,18 +119,20 @@ def outboard_load(links: list[LinkSpec], i: int) -> tuple[float, float]:
         inertia += mu * ((x0 + l) ** 3 - x0**3) / 3
         inertia += spec.tip_inertia + spec.tip_mass * (x0 + l) ** 2
         x0 += l
+    if basis != "locked":
+        inertia = links[i].tip_inertia
     return mass, inertia
 
 
 def reduce_link(spec: LinkSpec, basis: str = "loaded", tip_load: tuple[float, float] = (0.0, 0.0)) -> LinkModes:
     """FE model of the link clamped at its hub, its lowest ``spec.n_modes`` modes under the
     chosen basis loading, and the modal integrals."""
-    if basis not in ("loaded", "cantilever"):
-        raise ValueError(f"basis must be 'loaded' or 'cantilever', got {basis!r}")
+    if basis not in BASES:
+        raise ValueError(f"basis must be one of {', '.join(BASES)}, got {basis!r}")
     l, mu = spec.length, spec.mass_per_length
     section = Section(EI=spec.EI, mass_per_length=mu)
     model = BeamModel(l, section, spec.n_elements).clamp(0.0)
-    if basis == "loaded" and (tip_load[0] or tip_load[1]):
+    if basis != "cantilever" and (tip_load[0] or tip_load[1]):
         model.point_mass(l, tip_load[0], tip_load[1])
     n_dof_free = 2 * spec.n_elements
     if spec.n_modes > n_dof_free:

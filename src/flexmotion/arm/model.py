@@ -28,7 +28,7 @@ from .links import LinkModes, LinkSpec, outboard_load, reduce_link
 
 @dataclass(frozen=True)
 class ArmOptions:
-    basis: str = "loaded"            # link mode basis: "loaded" or "cantilever"
+    basis: str = "loaded"            # link mode basis: "loaded", "locked" or "cantilever"
     foreshortening: bool = True      # second-order geometric terms (and stiffening)
     gravity: tuple[float, float] = (0.0, 0.0)   # m/s² in the plane of motion
     damping_ratio: float = 0.0       # modal damping ratio of every kept mode, or
@@ -49,7 +49,8 @@ class ArmModel:
         self.links = list(links)
         self.options = options
         self.reduced: list[LinkModes] = [
-            reduce_link(spec, options.basis, outboard_load(self.links, i)) for i, spec in enumerate(self.links)]
+            reduce_link(spec, options.basis, outboard_load(self.links, i, options.basis))
+            for i, spec in enumerate(self.links)]
         self.n_joints = len(links)
         self.n_modes = [lm.shapes.shape[1] for lm in self.reduced]
         self.n_elastic = sum(self.n_modes)

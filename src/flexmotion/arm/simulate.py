@@ -66,14 +66,16 @@ def highest_frequency_hz(model: ArmModel, x0: np.ndarray) -> float:
 
 def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
              rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None,
-             integrator: str = "auto") -> SimResult:
+             integrator: str = "auto", jit: bool = False) -> SimResult:
     """Start at rest in static equilibrium at the joint angles ``q0_r`` (Eq. (2.6)) unless
     ``qe0``/``qd0`` are given; return the states on a grid of step ``dt_out`` up to ``t_end``.
 
     ``integrator``: "bdf" (CVODES variable-order BDF with Newton iterations and the exact
     Jacobian: for stiff models, many or stiff modes), "adams" (CVODES Adams–Moulton with
     functional iteration: several times faster on a non-stiff model such as the paper's 2 + 1
-    modes) or "auto" (Adams when the highest linearised frequency is below 100 Hz)."""
+    modes) or "auto" (Adams when the highest linearised frequency is below 100 Hz).
+    ``jit``: compile the equations to C with the system compiler first (a few seconds of build,
+    then about 4x faster integration; worth it for long or repeated runs)."""
     N, n = model.n_joints, model.n
     q0_r = np.asarray(q0_r, float)
     qe = model.static_equilibrium(q0_r) if qe0 is None else np.asarray(qe0, float)
@@ -95,7 +97,11 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
         opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
     elif integrator != "bdf":
         raise ValueError(f"integrator must be 'auto', 'bdf' or 'adams', got {integrator!r}")
+    if jit:
+        opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"]})
+    t_build = time.perf_counter()
     F = ca.integrator("arm", "cvodes", dae, 0.0, grid[1:].tolist(), opts)
+    build_s = time.perf_counter() - t_build
     t0 = time.perf_counter()
     try:
         out = F(x0=x0)
@@ -107,4 +113,6 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     tips = model.tip.map(q.shape[0])(q.T).full().T
     stats = {k: v for k, v in F.stats().items() if isinstance(v, (int, float, bool))}
     stats["integrator"] = integrator
+    stats["build_s"] = build_s
+    stats["jit"] = jit
     return SimResult(grid, q, qd, tips, N, wall, stats)

@@ -58,7 +58,7 @@ class DampingConfig(_Strict):
 
 
 class ModelConfig(_Strict):
-    basis: Literal["loaded", "cantilever"] = "loaded"
+    basis: Literal["loaded", "locked", "cantilever"] = "loaded"
     foreshortening: bool = True
     gravity: Annotated[list[Finite], Field(min_length=2, max_length=2)] = [0.0, 0.0]
     q0: list[Finite] | None = Field(None, description="initial joint angles [rad]")
