@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_support import assert_bad_input, edit_toml, run, strict_json
 from flexmotion.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"
@@ -30,65 +31,13 @@ FAST = {"links.0.elements": "4", "links.1.elements": "4"}  # a quicker model for
 
 # --- helpers ---------------------------------------------------------------------------------
 
-_HEADER = re.compile(r"^\[([A-Za-z_][\w.]*)\]\s*(#.*)?$")
-_ARRAY_HEADER = re.compile(r"^\[\[([A-Za-z_][\w.]*)\]\]\s*(#.*)?$")
-_KEY = re.compile(r"^([A-Za-z_][\w-]*)\s*=")
-
-
-def write_example(tmp_path: Path, *, set: dict | None = None, remove=(), add: dict | None = None,
-                  append: str = "", fast: bool = True, name: str = "arm.toml") -> Path:
-    """A modified copy of the shipped arm example in ``tmp_path`` (the example is not touched).
-
-    Tables are named as the error messages name them: "model", "model.damping", "move", and
-    "links.0", "links.1" for the [[links]] entries in order.
-    set:    {"table.key": "TOML value"} replaces the value of an existing key;
-    remove: ["table.key", or "table" for the whole table];
-    add:    {"table": "key = value"} inserts a line at the top of a table ("" = top level);
-    append: TOML text added at the end;
-    fast:   4 elements per link (the test's own ``set`` wins; not for a removed link).
-    Every edit must hit the example, so a test cannot pass because its edit went nowhere.
-    """
+def write_example(tmp_path: Path, *, set: dict | None = None, remove=(), fast: bool = True,
+                  name: str = "arm.toml", **edits) -> Path:
+    """A modified copy of the arm example (see cli_support.edit_toml); ``fast``: 4 elements per
+    link (the test's own ``set`` wins; not for a removed link)."""
     remove = list(remove)
     fast_edits = {k: v for k, v in FAST.items() if fast and k.rsplit(".", 1)[0] not in remove}
-    set = {**fast_edits, **dict(set or {})}
-    add, used = dict(add or {}), []
-    out, table, skipping, counts = [], "", False, {}
-    lines = EXAMPLE.read_text(encoding="utf-8").splitlines()
-    first_header = next(i for i, ln in enumerate(lines) if _HEADER.match(ln) or _ARRAY_HEADER.match(ln))
-    for i, line in enumerate(lines):
-        if i == first_header and "" in add:
-            out.append(add[""]), used.append(("add", ""))
-        m = _HEADER.match(line) or _ARRAY_HEADER.match(line)
-        if m:
-            table = m.group(1)
-            if _ARRAY_HEADER.match(line):
-                counts[table] = counts.get(table, -1) + 1
-                table = f"{table}.{counts[table]}"
-            skipping = table in remove
-            if skipping:
-                used.append(("remove", table))
-                continue
-            out.append(line)
-            if table in add:
-                out.append(add[table]), used.append(("add", table))
-            continue
-        if skipping:
-            continue
-        k = _KEY.match(line)
-        full = f"{table}.{k.group(1)}" if k and table else (k.group(1) if k else None)
-        if full in remove:
-            used.append(("remove", full))
-            continue
-        if full in set:
-            line = f"{k.group(1)} = {set[full]}"
-            used.append(("set", full))
-        out.append(line)
-    wanted = [("set", k) for k in set] + [("remove", k) for k in remove] + [("add", k) for k in add]
-    missed = [w for w in wanted if w not in used]
-    assert not missed, f"edits did not match the example: {missed}"
-    path = tmp_path / name
-    path.write_text("\n".join(out) + "\n" + append, encoding="utf-8")
-    return path
+    return edit_toml(EXAMPLE, tmp_path, set={**fast_edits, **dict(set or {})}, remove=remove, name=name, **edits)
 
 
 def write_torques(tmp_path: Path, text: str, name: str = "tau.csv") -> Path:
@@ -106,45 +55,6 @@ def torque_csv(t_end: float = 0.3, dt: float = 0.01, amp=(0.5, -0.2)) -> str:
 
 
 GOOD_TORQUES = torque_csv()
-
-
-def run(argv, capsys) -> tuple[int, str, str]:
-    """``flexmotion ARGV`` in-process: (exit status, stdout, stderr)."""
-    rc = main([str(a) for a in argv])
-    cap = capsys.readouterr()
-    return rc, cap.out, cap.err
-
-
-def _named(name: str, line: str) -> bool:
-    # the name as a whole dotted name or option, not a fragment of a longer word
-    return re.search(rf"(?<![\w.-]){re.escape(name)}(?![\w-])", line) is not None
-
-
-def assert_bad_input(rc: int, out: str, err: str, *, names, problem: str, out_path: Path | None = None):
-    """The project standard for bad input. ``names``: the item (or a tuple of acceptable ones);
-    ``out_path``: the --out folder or file, which must not have been written."""
-    assert "Traceback" not in err
-    assert rc == 2, f"exit status {rc}, stderr: {err!r}"
-    lines = err.splitlines()
-    assert len(lines) == 1 and err.endswith("\n"), f"stderr is not exactly one line: {err!r}"
-    line = lines[0]
-    assert line.startswith("flexmotion: error: "), line
-    alternatives = (names,) if isinstance(names, str) else tuple(names)
-    assert any(_named(n, line) for n in alternatives), f"{alternatives!r} not named in {line!r}"
-    assert problem in line, f"{problem!r} not in {line!r}"
-    assert out == "", f"stdout not empty: {out!r}"
-    if out_path is not None:
-        assert not out_path.exists(), "bad input wrote --out"
-        assert not list(out_path.parent.glob(f".{out_path.name}.*")), "a temporary output folder was left"
-
-
-def strict_json(text: str):
-    """json.loads refusing NaN and Infinity (not JSON)."""
-    import json
-
-    def refuse(name):
-        raise ValueError(f"non-standard JSON constant {name}")
-    return json.loads(text, parse_constant=refuse)
 
 
 def read_csv(path: Path) -> tuple[str, np.ndarray]:
@@ -194,7 +104,7 @@ FILE_CASES = [
     pytest.param(dict(add={"model.damping": "ratio = 0.1"}), "model.damping.ratio", "unknown key",
                  id="unknown-key-in-damping"),
     pytest.param(dict(add={"": "titel = 'x'"}), "titel", "unknown key", id="unknown-top-level-key"),
-    pytest.param(dict(set={"model.basis": '"foo"'}), "model.basis", "'loaded' or 'cantilever'", id="basis-foo"),
+    pytest.param(dict(set={"model.basis": '"foo"'}), "model.basis", "'loaded', 'locked' or 'cantilever'", id="basis-foo"),
     pytest.param(dict(set={"model.damping.modal_ratio": "1.5"}), "model.damping.modal_ratio", "less than 1",
                  id="modal_ratio-1.5"),
     pytest.param(dict(set={"model.damping.modal_ratio": "-0.1"}), "model.damping.modal_ratio",

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import math
 import re
 import shutil
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_support import assert_bad_input, edit_toml, run, strict_json
 from flexmotion.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gantry_chip_mounter.toml"
@@ -40,92 +40,10 @@ def dense_worst_head_error(beta, xi):
     return float(np.max(cf.worst_head_error(xi, beta, req.sync_error_normal, w_a, P_a, g.length, g.EI)))
 
 
-_HEADER = re.compile(r"^\[([A-Za-z_][\w.]*)\]\s*(#.*)?$")
-_KEY = re.compile(r"^([A-Za-z_][\w-]*)\s*=")
+def write_example(tmp_path: Path, *, name: str = "gantry.toml", **edits) -> Path:
+    """A modified copy of the gantry example (see cli_support.edit_toml)."""
+    return edit_toml(EXAMPLE, tmp_path, name=name, **edits)
 
-
-def write_example(tmp_path: Path, *, set: dict | None = None, remove=(), add: dict | None = None,
-                  rename: dict | None = None, append: str = "", name: str = "gantry.toml") -> Path:
-    """A modified copy of the shipped example in ``tmp_path`` (the example itself is not touched).
-
-    set:    {"table.key": "TOML value"} replaces the value of an existing key;
-    remove: ["table.key", or "table" for the whole table];
-    add:    {"table": "key = value"} inserts a line at the top of a table ("" = top level);
-    rename: {"old": "new"} renames a table header;
-    append: TOML text added at the end.
-    Every edit must hit the example, so a test cannot pass because its edit went nowhere.
-    """
-    set, add, rename = dict(set or {}), dict(add or {}), dict(rename or {})
-    remove, used = list(remove), []
-    out, table, skipping = [], "", False
-    lines = EXAMPLE.read_text(encoding="utf-8").splitlines()
-    first_header = next(i for i, ln in enumerate(lines) if _HEADER.match(ln))
-    for i, line in enumerate(lines):
-        if i == first_header and "" in add:
-            out.append(add[""]), used.append(("add", ""))
-        m = _HEADER.match(line)
-        if m:
-            table = m.group(1)
-            skipping = table in remove
-            if skipping:
-                used.append(("remove", table))
-                continue
-            if table in rename:
-                line = f"[{rename[table]}]"
-                used.append(("rename", table))
-            out.append(line)
-            if table in add:
-                out.append(add[table]), used.append(("add", table))
-            continue
-        if skipping:
-            continue
-        k = _KEY.match(line)
-        full = f"{table}.{k.group(1)}" if k and table else (k.group(1) if k else None)
-        if full in remove:
-            used.append(("remove", full))
-            continue
-        if full in set:
-            line = f"{k.group(1)} = {set[full]}"
-            used.append(("set", full))
-        out.append(line)
-    wanted = ([("set", k) for k in set] + [("remove", k) for k in remove]
-              + [("add", k) for k in add] + [("rename", k) for k in rename])
-    missed = [w for w in wanted if w not in used]
-    assert not missed, f"edits did not match the example: {missed}"
-    path = tmp_path / name
-    path.write_text("\n".join(out) + "\n" + append, encoding="utf-8")
-    return path
-
-
-def run(argv, capsys) -> tuple[int, str, str]:
-    """``flexmotion ARGV`` in-process: (exit status, stdout, stderr)."""
-    rc = main([str(a) for a in argv])
-    cap = capsys.readouterr()
-    return rc, cap.out, cap.err
-
-
-def assert_bad_input(rc: int, out: str, err: str, *, names: str, problem: str, out_dir: Path | None = None):
-    """The project standard for bad input."""
-    assert "Traceback" not in err
-    assert rc == 2, f"exit status {rc}, stderr: {err!r}"
-    lines = err.splitlines()
-    assert len(lines) == 1 and err.endswith("\n"), f"stderr is not exactly one line: {err!r}"
-    line = lines[0]
-    assert line.startswith("flexmotion: error: "), line
-    # the key as a whole dotted name or option, not a fragment of a longer word
-    assert re.search(rf"(?<![\w.-]){re.escape(names)}(?![\w-])", line), f"{names!r} not named in {line!r}"
-    assert problem in line, f"{problem!r} not in {line!r}"
-    assert out == "", f"stdout not empty: {out!r}"
-    if out_dir is not None:
-        assert not out_dir.exists(), "bad input wrote the --out folder"
-        assert not list(out_dir.parent.glob(f".{out_dir.name}.*")), "a temporary output folder was left"
-
-
-def strict_json(text: str):
-    """json.loads refusing NaN and Infinity (not JSON)."""
-    def refuse(name):
-        raise ValueError(f"non-standard JSON constant {name}")
-    return json.loads(text, parse_constant=refuse)
 
 
 def argv_for(sub: str, cfg: Path, out_dir: Path) -> list:

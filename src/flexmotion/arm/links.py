@@ -148,7 +148,7 @@ def reduce_link(spec: LinkSpec, basis: str = "loaded", tip_load: tuple[float, fl
 
 
 def _integrals(lm: LinkModes) -> None:
-    spec, nd, Phi = lm.spec, lm.nodes, lm.shapes
+    spec, nd = lm.spec, lm.nodes
     l, mu, Mt = spec.length, spec.mass_per_length, spec.tip_mass
     L = np.diff(nd)
     # Gauss points over every element
@@ -156,9 +156,7 @@ def _integrals(lm: LinkModes) -> None:
     x = nd[:-1, None] + s * L[:, None]                     # (e, g)
     wq = (GAUSS_W[None, :] / 2) * L[:, None]               # (e, g) weights [m]
     xf, wf = x.ravel(), wq.ravel()
-    N0 = _shape_rows(lm, xf, 0)                            # (p, modes)
-    N1 = _shape_rows(lm, xf, 1)
-    N2 = _shape_rows(lm, xf, 2)
+    N0, N1, N2 = (lm._field(xf, k) for k in range(3))   # φ, φ′, φ″ at the points (p, modes)
     tip_w = lm._field(l, 0)[0]
     tip_t = lm._field(l, 1)[0]
     lm.m = mu * l + Mt
@@ -174,14 +172,3 @@ def _integrals(lm: LinkModes) -> None:
     lm.G1 = (N1.T * (wf * m_out)) @ N1
     lm.G2 = (N1.T * (wf * sx_out)) @ N1
     lm.tip_deflection, lm.tip_slope = tip_w, tip_t
-
-
-def _shape_rows(lm: LinkModes, x: np.ndarray, derivative: int) -> np.ndarray:
-    return lm._field(x, derivative)
-
-
-def natural_frequencies_modal(lm: LinkModes) -> np.ndarray:
-    """Frequencies [Hz] of the reduced link alone, clamped, with its own tip mass/inertia."""
-    M = lm.Mphi + lm.spec.tip_inertia * np.outer(lm.tip_slope, lm.tip_slope)
-    lam = np.linalg.eigvalsh(np.linalg.solve(np.linalg.cholesky(M), np.linalg.solve(np.linalg.cholesky(M), lm.K).T))
-    return np.sqrt(np.clip(np.sort(lam), 0, None)) / (2 * math.pi)

@@ -17,7 +17,6 @@ which is (2.1)–(2.2) with M_rr, M_re, M_er, M_ee the blocks of M and f_r, f_e 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca

@@ -106,7 +106,10 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     try:
         out = F(x0=x0)
     except RuntimeError as exc:
-        raise SimulationError(f"integration failed ({exc})") from None
+        reason = str(exc).splitlines()[-1] if str(exc) else type(exc).__name__
+        raise SimulationError(f"CVODES gave up ({reason.strip()}); if the links bend by more than a few "
+                              "per cent of their length the second-order model breaks down (check gravity "
+                              "and the torques), otherwise try --integrator bdf") from None
     wall = time.perf_counter() - t0
     X = np.column_stack([x0, out["xf"].full()]).T
     q, qd = X[:, :n], X[:, n:]

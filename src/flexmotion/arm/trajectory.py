@@ -32,7 +32,6 @@ class ReachError(ValueError):
 def rigid_ik(model, target, q_guess, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
     """Joint angles q_r with φ(q_r, 0) = target (Eq. (3.1), first line), by Newton's method
     with the pseudo-inverse φ_r⁺ = (φ_rᵀφ_r)⁻¹φ_rᵀ. ``q_guess`` selects the elbow."""
-    N = model.n_joints
     q = np.asarray(q_guess, float).copy()
     zeros = np.zeros(model.n_elastic)
     target = np.asarray(target, float)
