@@ -22,7 +22,6 @@ Each φ_k is scaled to a unit largest deflection, so e_k is a deflection in metr
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

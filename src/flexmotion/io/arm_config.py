@@ -5,28 +5,18 @@ from __future__ import annotations
 
 import csv
 import math
-import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from ..arm.links import LinkSpec
 from ..arm.model import ArmOptions
 from .errors import InputError
-from .gantry_config import _describe
+from .schema import Finite, NonNegative, Positive, Strict, describe, read_text, read_toml
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-class LinkConfig(_Strict):
+class LinkConfig(Strict):
     length: Positive = Field(description="l [m]")
     area: Positive = Field(description="A [m^2]")
     second_moment: Positive = Field(description="I [m^4]")
@@ -52,12 +42,12 @@ class LinkConfig(_Strict):
                         self.elements, self.modes)
 
 
-class DampingConfig(_Strict):
+class DampingConfig(Strict):
     modal_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
     rayleigh: Annotated[list[NonNegative], Field(min_length=2, max_length=2)] | None = None
 
 
-class ModelConfig(_Strict):
+class ModelConfig(Strict):
     basis: Literal["loaded", "locked", "cantilever"] = "loaded"
     foreshortening: bool = True
     gravity: Annotated[list[Finite], Field(min_length=2, max_length=2)] = [0.0, 0.0]
@@ -65,7 +55,7 @@ class ModelConfig(_Strict):
     damping: DampingConfig = DampingConfig()
 
 
-class MoveConfig(_Strict):
+class MoveConfig(Strict):
     """A straight tip move with the cycloidal profile, Eqs. (4.1)–(4.4)."""
     start: Annotated[list[Finite], Field(min_length=2, max_length=2)]
     end: Annotated[list[Finite], Field(min_length=2, max_length=2)]
@@ -76,7 +66,7 @@ class MoveConfig(_Strict):
     dt: Positive = 0.002
 
 
-class ArmConfig(_Strict):
+class ArmConfig(Strict):
     title: str = "flexible arm"
     model: ModelConfig = ModelConfig()
     links: Annotated[list[LinkConfig], Field(min_length=1)]
@@ -102,26 +92,17 @@ class ArmConfig(_Strict):
 
 
 def load_arm_config(path: str | Path) -> ArmConfig:
-    path = Path(path)
+    """Read and validate an arm TOML file."""
     try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    try:
-        return ArmConfig.model_validate(data)
+        return ArmConfig.model_validate(read_toml(path))
     except ValidationError as exc:
-        raise InputError(f"{path}: {_describe(exc.errors()[0])}") from None
+        raise InputError(f"{path}: {describe(exc.errors()[0])}") from None
 
 
 def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
     """t [s] (strictly increasing) and τ [N·m] (n_t, N) from a CSV with columns t, tau1..tauN."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
+    text = read_text(path)
     numbered = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
                 if r and any(c.strip() for c in r)]
     if not numbered:

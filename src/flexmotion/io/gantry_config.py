@@ -6,11 +6,10 @@ Every key is in SI units. Unknown keys are errors. See examples/gantry_chip_moun
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from ..beam import Material, Section
 from ..gantry.carriage import Carriage
@@ -18,24 +17,18 @@ from ..gantry.design import Requirements
 from ..gantry.fe import GantryBeam
 from ..gantry.system import STANDARD_GRAVITY, Gantry
 from .errors import InputError
+from .schema import Finite, NonNegative, Positive, Strict, describe, read_toml
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 BetaValue = Annotated[float, Field(ge=0)]  # inf allowed: clamped joints
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-class MaterialConfig(_Strict):
+class MaterialConfig(Strict):
     E: Positive = Field(description="Young's modulus [Pa]")
     rho: Positive = Field(description="density [kg/m^3]")
 
 
-class SectionConfig(_Strict):
+class SectionConfig(Strict):
     shape: Literal["rectangle", "box", "tube"]
     b: Positive | None = Field(None, description="width [m] (rectangle, box)")
     h: Positive | None = Field(None, description="depth in the bending plane [m] (rectangle, box)")
@@ -54,7 +47,7 @@ class SectionConfig(_Strict):
         return self
 
 
-class BeamConfig(_Strict):
+class BeamConfig(Strict):
     length: Positive = Field(description="X-beam length between the joints [m]")
     EI: Positive | None = Field(None, description="bending stiffness in the motion plane [N m^2]")
     mass_per_length: Positive | None = Field(None, description="[kg/m]")
@@ -88,7 +81,7 @@ class BeamConfig(_Strict):
             raise InputError(f"beam.section: {exc}") from None
 
 
-class HeadConfig(_Strict):
+class HeadConfig(Strict):
     mass: NonNegative = Field(description="head mass [kg]")
     offset_y: Finite = Field(0.0, description="offset of the head's mass centre from the shear centre in y [m] (Eq. 15)")
     offset_z: Finite = Field(0.0, description="offset in z [m] (Eq. 15)")
@@ -103,7 +96,7 @@ class HeadConfig(_Strict):
         return v
 
 
-class RequirementsConfig(_Strict):
+class RequirementsConfig(Strict):
     bandwidth_hz: Positive
     head_error_limit: Positive = Field(description="[m]")
     sync_error_normal: NonNegative = Field(description="[m]")
@@ -112,7 +105,7 @@ class RequirementsConfig(_Strict):
     torque_limit: Positive = Field(description="[N m]")
 
 
-class CarriageConfig(_Strict):
+class CarriageConfig(Strict):
     d: Positive = Field(description="LM block spacing along y [m]")
     e: NonNegative = Field(description="ball-screw offset from the LM rail in x [m]")
     s: Finite = Field(description="ball-screw height above the LM blocks [m]")
@@ -129,14 +122,14 @@ class CarriageConfig(_Strict):
         return self
 
 
-class AnalysisConfig(_Strict):
+class AnalysisConfig(Strict):
     design_beta: BetaValue | None = Field(None, description="beta to evaluate in detail (default: middle of the window)")
     betas: list[BetaValue] = Field([0.0, 0.5, 1.0, 2.0, math.inf], description="betas for tables")
     n_modes: Annotated[int, Field(ge=1, le=10)] = 3
     fe_elements: Annotated[int, Field(ge=4, le=2000)] = 100
 
 
-class ReferenceConfig(_Strict):
+class ReferenceConfig(Strict):
     """Published values to compare with (optional): the paper's bounds."""
     bandwidth_min: NonNegative | None = None
     head_error_min: NonNegative | None = None
@@ -144,7 +137,7 @@ class ReferenceConfig(_Strict):
     note: str = ""
 
 
-class GantryConfig(_Strict):
+class GantryConfig(Strict):
     title: str = "gantry"
     gravity: Positive = STANDARD_GRAVITY
     beam: BeamConfig
@@ -164,25 +157,12 @@ class GantryConfig(_Strict):
         return Requirements(**self.requirements.model_dump())
 
 
-def _describe(err: dict) -> str:
-    loc = ".".join(str(p) for p in err["loc"])
-    kind, msg = err["type"], err["msg"]
-    if kind == "missing":
-        return f"{loc}: required key is missing"
-    if kind == "extra_forbidden":
-        return f"{loc}: unknown key"
-    got = err.get("input")
-    shown = "" if isinstance(got, dict) else f" (got {got!r})"
-    msg = msg.removeprefix("Value error, ")
-    return f"{loc}: {msg}{shown}" if loc else f"{msg}{shown}"
-
-
 def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
     """Validate a parsed TOML mapping; raise :class:`InputError` naming the first bad key."""
     try:
         cfg = GantryConfig.model_validate(data)
     except ValidationError as exc:
-        raise InputError(f"{source}: {_describe(exc.errors()[0])}") from None
+        raise InputError(f"{source}: {describe(exc.errors()[0])}") from None
     try:
         cfg.beam.to_section()   # the section's own geometry checks (wall thickness, ...)
     except InputError as exc:
@@ -192,13 +172,4 @@ def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
 
 def load_gantry_config(path: str | Path) -> GantryConfig:
     """Read and validate a gantry TOML file."""
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return parse_gantry_config(data, str(path))
+    return parse_gantry_config(read_toml(path), str(path))
