@@ -11,6 +11,12 @@ within 20 µm of Exudyn, see benchmarks/validation/), CasADi's virtual machine a
 
 from __future__ import annotations
 
+import os
+
+# small dense problems: a threaded BLAS only contends for the cores (as in flexmotion.cli)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import dataclasses
 import importlib.util
 import sys

@@ -9,6 +9,12 @@ map, the FE model point by point (timed on a sample and scaled) and the vectoris
 
 from __future__ import annotations
 
+import os
+
+# small dense problems: a threaded BLAS only contends for the cores (as in flexmotion.cli)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import argparse
 import time
 from pathlib import Path
