@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import numpy as np
 from matplotlib.figure import Figure
 
 
 def simulation_figure(res, title: str = "") -> Figure:
     """Joint angles, modal coordinates and the tip path of a forward simulation."""
     fig = Figure(figsize=(11, 7.5), layout="constrained")
-    axq, axp = fig.add_subplot(2, 2, 1), fig.add_subplot(1, 2, 2)
-    axe = fig.add_subplot(2, 2, 3, sharex=axq)
+    gs = fig.add_gridspec(2, 2)
+    axq, axp = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[:, 1])
+    axe = fig.add_subplot(gs[1, 0], sharex=axq)
     N = res.n_joints
     for i in range(N):
         axq.plot(res.t, res.q[:, i], label=f"q{i + 1}")
@@ -26,7 +28,11 @@ def simulation_figure(res, title: str = "") -> Figure:
     axp.plot(res.tip[-1, 0], res.tip[-1, 1], "s", label="end")
     axp.set_xlabel("tip x [m]")
     axp.set_ylabel("tip y [m]")
-    axp.set_aspect("equal", adjustable="datalim")
+    # equal scales on both axes without squashing a straight path: a common span
+    lo, hi = res.tip.min(axis=0), res.tip.max(axis=0)
+    half = 0.55 * max(float(np.max(hi - lo)), 0.05)
+    for centre, setter in zip((lo + hi) / 2, (axp.set_xlim, axp.set_ylim)):
+        setter(centre - half, centre + half)
     axp.legend(loc="best", fontsize=8)
     for ax in (axq, axe, axp):
         ax.grid(True, alpha=0.3)
