@@ -140,3 +140,18 @@ def test_jit_compiled_equations_give_the_same_motion():
     a = simulate(arm, t_s, tau_s, [-0.5, 1.7], 0.5, 0.01)
     b = simulate(arm, t_s, tau_s, [-0.5, 1.7], 0.5, 0.01, jit=True)
     assert b.stats["jit"] and np.max(np.abs(a.q - b.q)) < 1e-9
+
+
+def test_modal_damping_ratio_is_each_links_own():
+    """ζ applies to each link's clamped modes: a one-link arm with its joint held (the e
+    equations alone) shows exactly that ratio in every kept mode."""
+    spec = dataclasses.replace(LINK1, n_modes=2)
+    zeta = 0.05
+    arm = ArmModel([spec], ArmOptions(damping_ratio=zeta))
+    M = arm.mass_matrix(np.zeros(arm.n)).full()[1:, 1:]
+    n = arm.n_elastic
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, arm.K_ee), -np.linalg.solve(M, arm.B_ee)]])
+    lam = np.linalg.eigvals(A)
+    ratios = -lam.real / np.abs(lam)
+    assert ratios == pytest.approx(np.full(2 * n, zeta), rel=1e-9)

@@ -135,16 +135,26 @@ class ArmModel:
         self.elastic_force = ca.Function("elastic_force", [q], [ca.gradient(V, q)])
 
     def _damping(self, M_ee: np.ndarray, K_ee: np.ndarray) -> np.ndarray:
+        """B_ee. Modal: every link's own clamped modes (its tip mass and inertia, nothing
+        outboard) get the ratio ζ, B_i = M_i Φ_i diag(2ζω) Φ_iᵀ M_i, block by block; so ζ
+        is a material property of the link, not of the arm's configuration. Rayleigh:
+        α M_ee(0) + β K_ee."""
         opt = self.options
         if opt.rayleigh is not None:
             a, b = opt.rayleigh
             return a * M_ee + b * K_ee
+        B = np.zeros_like(K_ee)
         if opt.damping_ratio == 0:
-            return np.zeros_like(K_ee)
-        # modal damping: B = M Φ diag(2ζω) Φᵀ M with Φ the mass-normalised modes of (K, M)
-        lam, Phi = _eig_pairs(K_ee, M_ee)
-        D = np.diag(2 * opt.damping_ratio * np.sqrt(np.clip(lam, 0, None)))
-        return M_ee @ Phi @ D @ Phi.T @ M_ee
+            return B
+        o = 0
+        for lm in self.reduced:
+            k = lm.K.shape[0]
+            Mi = lm.Mphi + lm.spec.tip_inertia * np.outer(lm.tip_slope, lm.tip_slope)
+            lam, Phi = _eig_pairs(lm.K, Mi)
+            D = np.diag(2 * opt.damping_ratio * np.sqrt(np.clip(lam, 0, None)))
+            B[o:o + k, o:o + k] = Mi @ Phi @ D @ Phi.T @ Mi
+            o += k
+        return B
 
     # -- numeric helpers ------------------------------------------------------------------------
     def split(self, q):
@@ -154,13 +164,16 @@ class ArmModel:
     def static_equilibrium(self, q_r, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
         """q_e with f_e(q_r, q_e, 0, 0) = 0 (Eq. (2.6)) by Newton's method [m]."""
         N = self.n_joints
+        if getattr(self, "_tangent", None) is None:
+            q = self.q_sym
+            self._tangent = ca.Function("Kt", [q], [ca.jacobian(self.elastic_force(q), q)])
         qe = np.zeros(self.n_elastic)
         for _ in range(max_iter):
             q = np.concatenate([q_r, qe])
             fe = self.elastic_force(q).full().ravel()[N:]
             if np.linalg.norm(fe) <= tol * max(1.0, np.linalg.norm(self.K_ee @ qe)):
                 return qe
-            Kt = _elastic_tangent(self)(q).full()[N:, N:]
+            Kt = self._tangent(q).full()[N:, N:]
             qe = qe - np.linalg.solve(Kt, fe)
         raise RuntimeError(f"static equilibrium did not converge: residual {np.linalg.norm(fe):.3g}")
 
@@ -168,15 +181,3 @@ class ArmModel:
 def _eig_pairs(K, M):
     import scipy.linalg
     return scipy.linalg.eigh(K, M)
-
-
-_TANGENT_CACHE: dict[int, ca.Function] = {}
-
-
-def _elastic_tangent(model: ArmModel) -> ca.Function:
-    key = id(model)
-    if key not in _TANGENT_CACHE:
-        q = model.q_sym
-        grad = model.elastic_force(q)
-        _TANGENT_CACHE[key] = ca.Function("Kt", [q], [ca.jacobian(grad, q)])
-    return _TANGENT_CACHE[key]

@@ -7,6 +7,7 @@ piecewise-linear function of time held after their last sample.
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -90,7 +91,8 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     # straight over a torque pulse that starts later.
     t_samples = np.asarray(t_samples, float)
     h_max = min([dt_out] + ([float(np.min(np.diff(t_samples)))] if t_samples.size > 1 else []))
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 500000, "max_step_size": h_max}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 500000, "max_step_size": h_max,
+            "disable_internal_warnings": True}
     if integrator == "auto":
         integrator = "adams" if highest_frequency_hz(model, x0) < STIFF_HZ else "bdf"
     if integrator == "adams":
@@ -106,7 +108,8 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     try:
         out = F(x0=x0)
     except RuntimeError as exc:
-        reason = str(exc).splitlines()[-1] if str(exc) else type(exc).__name__
+        flag = re.search(r"CV_[A-Z_]+", str(exc))
+        reason = flag.group(0) if flag else type(exc).__name__
         raise SimulationError(f"CVODES gave up ({reason.strip()}); if the links bend by more than a few "
                               "per cent of their length the second-order model breaks down (check gravity "
                               "and the torques), otherwise try --integrator bdf") from None

@@ -27,7 +27,7 @@ class LinkConfig(Strict):
     tip_mass: NonNegative = 0.0
     tip_inertia: NonNegative = 0.0
     elements: Annotated[int, Field(ge=1, le=500)] = 10
-    modes: Annotated[int, Field(ge=0)] = 1
+    modes: Annotated[int, Field(ge=1)] = 1
 
     @model_validator(mode="after")
     def _modes(self):
@@ -45,6 +45,12 @@ class LinkConfig(Strict):
 class DampingConfig(Strict):
     modal_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
     rayleigh: Annotated[list[NonNegative], Field(min_length=2, max_length=2)] | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.rayleigh is not None and self.modal_ratio:
+            raise ValueError("give modal_ratio or rayleigh, not both")
+        return self
 
 
 class ModelConfig(Strict):
