@@ -197,3 +197,12 @@ def test_hinge_passes_shear_not_moment():
     f1 = m.modes(1).frequencies_hz[0]
     half = LAMBDA_CF[0] ** 2 * math.sqrt(SEC.EI / (SEC.mass_per_length * (L / 2) ** 4)) / (2 * np.pi)
     assert f1 == pytest.approx(half, rel=1e-8)
+
+
+def test_bending_moment_of_a_tip_loaded_cantilever():
+    """M(x) = P(L − x) is linear, which Hermite cubics carry exactly: EI w'' = P(L − x) for an
+    upward tip force (w and the load positive up)."""
+    P = 30.0
+    s = BeamModel(L, SEC, 5).clamp(0).point_load(L, force=P).static()
+    x = np.linspace(0, L, 11)
+    assert s.bending_moment(x) == pytest.approx(P * (L - x), rel=1e-10, abs=1e-9)

@@ -67,10 +67,6 @@ def _window_text(win) -> str:
     return f"**{_b(lo)} ≤ β ≤ {_b(hi)}** (lower end set by `{win.lower_set_by}`, upper by `{win.upper_set_by}`)"
 
 
-def _le(a, b) -> bool:
-    return a is not None and b is not None and a <= b
-
-
 def _comparison(study, ref) -> list[str]:
     """Where the corrected formulas and the FE model change the published conclusions, and
     why. Each sentence is written only when the numbers bear it out."""
