@@ -26,8 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..beam import BeamModel, Section
-from ..beam import elements
+from ..beam import BeamModel, ModalSolution, Section
 
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(5)   # exact for the degree-8 integrands here
 BASES = ("loaded", "locked", "cantilever")
@@ -75,8 +74,8 @@ class LinkModes:
 
     spec: LinkSpec
     basis: str
-    nodes: np.ndarray
-    shapes: np.ndarray          # (2·nodes, n_modes) FE nodal vectors (w, θ)
+    modal: ModalSolution        # the basis model's FE modes (mass-normalised)
+    scale: np.ndarray           # per mode: φ_k = scale_k × FE mode k (unit largest deflection)
     basis_frequencies_hz: np.ndarray
     m: float = 0.0
     s: float = 0.0
@@ -96,14 +95,8 @@ class LinkModes:
         return self._field(x, 0) @ np.asarray(e, float)
 
     def _field(self, x, derivative: int) -> np.ndarray:
-        x = np.atleast_1d(np.asarray(x, float))
-        nd = self.nodes
-        el = np.clip(np.searchsorted(nd, x, side="right") - 1, 0, nd.size - 2)
-        L = nd[el + 1] - nd[el]
-        N = elements.shape_functions((x - nd[el]) / L, L, derivative)
-        dofs = 2 * el[:, None] + np.arange(4)[None, :]
-        return np.einsum("ij,ijk->ik", N, self.shapes[dofs])
-
+        """φ (derivative 0), φ′ or φ″ of the kept modes at x: shape (len(x), n_modes)."""
+        return self.modal.shape_values(x, derivative) * self.scale
 
 def outboard_load(links: list[LinkSpec], i: int, basis: str = "loaded") -> tuple[float, float]:
     """Tip loading of link i's mode basis: mass [kg] and rotary inertia [kg·m²] at its tip.
@@ -137,17 +130,15 @@ def reduce_link(spec: LinkSpec, basis: str = "loaded", tip_load: tuple[float, fl
     if spec.n_modes > n_dof_free:
         raise ValueError(f"{spec.n_modes} modes asked of a link FE model with {n_dof_free} DOFs")
     sol = model.modes(spec.n_modes)
-    shapes = sol.shapes.copy()
-    nodes = sol.assembly.nodes
-    w_nodes = shapes[0::2]
-    shapes /= np.abs(w_nodes).max(axis=0) * np.sign(w_nodes[-1] + (w_nodes[-1] == 0))
-    out = LinkModes(spec, basis, nodes, shapes, sol.frequencies_hz)
+    w_nodes = sol.shapes[sol.assembly.node_dofs[:, 0]]
+    scale = 1.0 / (np.abs(w_nodes).max(axis=0) * np.sign(w_nodes[-1] + (w_nodes[-1] == 0)))
+    out = LinkModes(spec, basis, sol, scale, sol.frequencies_hz)
     _integrals(out)
     return out
 
 
 def _integrals(lm: LinkModes) -> None:
-    spec, nd = lm.spec, lm.nodes
+    spec, nd = lm.spec, lm.modal.assembly.nodes
     l, mu, Mt = spec.length, spec.mass_per_length, spec.tip_mass
     L = np.diff(nd)
     # Gauss points over every element

@@ -51,7 +51,7 @@ class ArmModel:
             reduce_link(spec, options.basis, outboard_load(self.links, i, options.basis))
             for i, spec in enumerate(self.links)]
         self.n_joints = len(links)
-        self.n_modes = [lm.shapes.shape[1] for lm in self.reduced]
+        self.n_modes = [lm.scale.size for lm in self.reduced]
         self.n_elastic = sum(self.n_modes)
         self.n = self.n_joints + self.n_elastic
         self._build()

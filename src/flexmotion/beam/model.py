@@ -406,3 +406,7 @@ class ModalSolution:
     def shape(self, x, mode: int = 0) -> np.ndarray:
         """Deflection of mode ``mode`` (0-based) at x."""
         return _interpolate(self.model, self.assembly, self.shapes[:, mode], x, 0)
+
+    def shape_values(self, x, derivative: int = 0) -> np.ndarray:
+        """All mode shapes (or their x-derivatives, 0–2) at positions x: shape (len(x), n_modes)."""
+        return _interpolate(self.model, self.assembly, self.shapes, x, derivative)

@@ -54,6 +54,15 @@ def _worst_over_travel(fun, gantry: Gantry, maximize: bool, n_grid: int, vectori
     return float(vals[k]), float(grid[k])
 
 
+def clamped_with_head(g: Gantry, xi: float) -> BeamModel:
+    """The basic system of Sec. 6: the beam with clamped ends and the head at ξ (for the exact
+    solver: no mesh needed)."""
+    model = BeamModel(g.length, g.beam.section, 1).clamp(0.0).clamp(g.length)
+    if 0.0 < xi < 1.0 and g.head_mass:
+        model.point_mass(xi * g.length, g.head_mass)
+    return model
+
+
 class ClosedFormMethod:
     """The paper's closed forms (corrected, docs/errata.md). Bandwidth by Eq. (1), Harris's
     ratio applied to f₀ = the clamped–clamped fundamental with the head at its worst position
@@ -75,10 +84,7 @@ class ClosedFormMethod:
             g = self.gantry
 
             def f1(xi):
-                model = BeamModel(g.length, g.beam.section, 1).clamp(0.0).clamp(g.length)
-                if 0.0 < xi < 1.0 and g.head_mass:
-                    model.point_mass(xi * g.length, g.head_mass)
-                return float(exact_frequencies(model, 1)[0])
+                return float(exact_frequencies(clamped_with_head(g, xi), 1)[0])
 
             self._f0 = _worst_over_travel(f1, g, maximize=False, n_grid=21, vectorized=False)[0]
         return self._f0

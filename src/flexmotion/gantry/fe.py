@@ -36,7 +36,7 @@ class GantryBeam:
 
 
 STATIC_ELEMENTS = 8    # nodal values are exact for any mesh; a few elements suffice
-MODAL_ELEMENTS = 100   # fundamental within ~4e-9 of the exact value (tests/test_gantry_fe.py)
+MODAL_ELEMENTS = 100   # fundamental within ~4e-9 of the exact value (tests/test_gantry_closed_form.py)
 
 
 def beam_model(beam: GantryBeam, beta: float, n_elements: int, e1: float = 0.0,

@@ -10,13 +10,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..beam import BeamModel
 from ..beam.dynamic_stiffness import exact_frequencies
 from . import closed_form as cf
 from . import fe
 from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
 from .design import (ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements,
-                     _bound, _worst_over_travel, design_window)
+                     _bound, _worst_over_travel, clamped_with_head, design_window)
 from .system import Gantry
 
 
@@ -144,10 +143,7 @@ def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
     bare = [float(cf.natural_frequency(beta, g.EI, g.beam.mass_per_length, g.length, n))
             for n in range(1, n_modes + 1)]
     # Eq. (1) per mode: f_n = f_0,n × ratio, with f_0,n the clamped mode n with the head
-    clamped = BeamModel(g.length, g.beam.section, 1).clamp(0.0).clamp(g.length)
-    if 0 < worst_xi < 1 and g.head_mass:
-        clamped.point_mass(worst_xi * g.length, g.head_mass)
-    f0n = exact_frequencies(clamped, n_modes)
+    f0n = exact_frequencies(clamped_with_head(g, worst_xi), n_modes)
     harris = [float(f0n[n - 1] * cf.harris_frequency_ratio(beta, n)) for n in range(1, n_modes + 1)]
     xi = g.travel_grid(201)
     rot = float(np.max(np.abs(cf.rotational_error(xi, beta, 0.0, 1.0, g.length))))
