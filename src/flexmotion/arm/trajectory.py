@@ -70,3 +70,69 @@ def rigid_torques(model, q, qd, qdd) -> np.ndarray:
     z = np.zeros((q.shape[0], model.n_elastic))
     inv = model.inverse.map(q.shape[0])
     return inv(np.hstack([q, z]).T, np.hstack([qd, z]).T, np.hstack([qdd, z]).T).full().T
+
+
+# -- desired end-effector paths ---------------------------------------------------------------
+# Each path gives x̄(t), x̄̇(t), x̄̈(t) (n_t, 2) for any t: at rest at `start` before t0 and at
+# `end` after tf = t0 + duration, C¹ at least (Eq. (2.4)), zero velocity at t0 and tf (2.5).
+
+class StraightPath:
+    """A straight line from ``start`` to ``end`` with the cycloidal profile, Eqs. (4.1)–(4.4)."""
+
+    def __init__(self, start, end, t0: float, duration: float):
+        self.start, self.end = np.asarray(start, float), np.asarray(end, float)
+        self.t0, self.duration = float(t0), float(duration)
+
+    @property
+    def tf(self) -> float:
+        return self.t0 + self.duration
+
+    def __call__(self, t):
+        return straight_line(np.atleast_1d(t), self.start, self.end, self.t0, self.duration)
+
+
+class PolylinePath(StraightPath):
+    """Straight segments through ``waypoints`` (k, 2), stopping at each one: segment i follows
+    the cycloidal profile (4.4) over a time share ∝ √(its length), so every segment reaches
+    the same peak acceleration 2πLᵢ/Tᵢ² [m/s²]."""
+
+    def __init__(self, waypoints, t0: float, duration: float):
+        self.points = np.asarray(waypoints, float)
+        lengths = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        if np.any(lengths <= 0):
+            raise ValueError("waypoints: two consecutive points coincide")
+        share = np.sqrt(lengths) / np.sqrt(lengths).sum()
+        self.breaks = t0 + duration * np.concatenate([[0.0], np.cumsum(share)])
+        super().__init__(self.points[0], self.points[-1], t0, duration)
+
+    def __call__(self, t):
+        t = np.atleast_1d(np.asarray(t, float))
+        seg = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.points) - 2)
+        pos, vel, acc = np.empty((t.size, 2)), np.empty((t.size, 2)), np.empty((t.size, 2))
+        for i in np.unique(seg):
+            k = seg == i
+            a, b = self.breaks[i], self.breaks[i + 1]
+            pos[k], vel[k], acc[k] = straight_line(t[k], self.points[i], self.points[i + 1], a, b - a)
+        return pos, vel, acc
+
+
+class SplinePath(StraightPath):
+    """A C² cubic spline through ``waypoints`` (not-a-knot, parametrised by normalised chord
+    length u ∈ [0, 1]), traversed with u = Δ(t) of Eq. (4.4): at rest at both ends."""
+
+    def __init__(self, waypoints, t0: float, duration: float):
+        from scipy.interpolate import CubicSpline
+        self.points = np.asarray(waypoints, float)
+        chord = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        if np.any(chord <= 0):
+            raise ValueError("waypoints: two consecutive points coincide")
+        u = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+        bc = "not-a-knot" if len(u) > 3 else "natural"
+        self.spline = CubicSpline(u, self.points, bc_type=bc)
+        super().__init__(self.points[0], self.points[-1], t0, duration)
+
+    def __call__(self, t):
+        t = np.atleast_1d(np.asarray(t, float))
+        d, dd, ddd = cycloidal(t, self.t0, self.duration)
+        p, p1, p2 = self.spline(d), self.spline(d, 1), self.spline(d, 2)
+        return p, p1 * dd[:, None], p2 * dd[:, None] ** 2 + p1 * ddd[:, None]

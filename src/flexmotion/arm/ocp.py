@@ -1,0 +1,198 @@
+"""Inverse kinematics of a flexible arm as an optimal-control problem, Kim & Lee Sec. 3.
+
+The rigid arm that follows the desired tip path x̄(t) exactly has joint motion q_r*(t)
+(Eq. (3.1)). The flexible arm's joints deviate from it by Δq_r = q_r − q_r* (3.2). With state
+x = (Δq_r, q_e, Δq̇_r, q̇_e) (3.3) and control u = Δq̈_r (3.4), the elastic equation (2.2)
+gives the state equation (3.9)
+
+    ẋ = (Δq̇_r, q̇_e, u, −M_ee⁻¹ [M_er (q̈_r* + u) + f_e]),
+
+(the printed (3.9) has q̇_r* for q̈_r*: erratum E6), and the optimal joint motion minimises
+
+    J = ½ ∫ |χ − x̄|²_{A_p} + |χ̇ − x̄̇|²_{A_v} + |u|²_B dt      (3.6)–(3.7)
+
+over the horizon [t0⁻, tf⁺], χ = φ(q) the tip, with the arm in static equilibrium (2.6) with
+its tip on the path at both ends (3.18). The joint torques then follow from the joint
+equation (2.1) (Sec. 3.6, inverse dynamics).
+
+``ArmOCP`` holds the problem: its CasADi functions of (x, u, p) with p the time-dependent data
+(q_r*, q̇_r*, q̈_r*, x̄, x̄̇) at one instant, the boundary states and the reference. The
+solvers (``direct``, ``shooting``) take an ArmOCP and return an ``OCPSolution``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .model import ArmModel
+from .trajectory import ReachError, rigid_ik, rigid_joint_trajectory
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Diagonals of A_p (2,) [1/(m²·s)], A_v (2,) [s/m²] and B (N,) [s³/rad²] of (3.6)."""
+
+    position: tuple
+    velocity: tuple
+    control: tuple
+
+    @classmethod
+    def from_tolerances(cls, horizon_s: float, position_m: float, velocity_m_s: float,
+                        acceleration_rad_s2: float, n_joints: int) -> "Weights":
+        """Eq. (3.8): 1/A_p = T·(largest allowed tip error)², 1/A_v = T·(largest allowed tip
+        velocity error)², 1/B = T·(largest allowed joint acceleration change)², T = tf⁺ − t0⁻."""
+        T = float(horizon_s)
+        return cls((1 / (T * position_m**2),) * 2, (1 / (T * velocity_m_s**2),) * 2,
+                   (1 / (T * acceleration_rad_s2**2),) * n_joints)
+
+
+def static_pose(model: ArmModel, target, q_guess, tol: float = 1e-13, max_iter: int = 50):
+    """(q̄_r, q̄_e) of Eq. (2.6): at rest in static equilibrium, f_e(q̄_r, q̄_e, 0, 0) = 0, with the
+    deflected tip at ``target`` [m]. Newton's method on both conditions together (minimum-norm
+    steps when the arm is redundant), started from the rigid IK of the target."""
+    N = model.n_joints
+    target = np.asarray(target, float)
+    q = np.concatenate([rigid_ik(model, target, q_guess), np.zeros(model.n_elastic)])
+    fn = _static_residual(model)
+    for _ in range(max_iter):
+        r, J = (a.full() for a in fn(q, target))
+        r = r.ravel()
+        if np.linalg.norm(r[:2]) < tol and np.linalg.norm(r[2:]) <= tol * max(1.0, np.abs(model.K_ee @ q[N:]).max()):
+            return q[:N], q[N:]
+        q = q - np.linalg.lstsq(J, r, rcond=None)[0]
+    raise ReachError(f"no static equilibrium with the tip at {target.tolist()} (residual {np.linalg.norm(r):.3g})")
+
+
+def _static_residual(model: ArmModel) -> ca.Function:
+    if getattr(model, "_static_residual", None) is None:
+        q, target = model.q_sym, ca.SX.sym("target", 2)
+        r = ca.vertcat(model.tip(q) - target, model.elastic_force(q)[model.n_joints:])
+        model._static_residual = ca.Function("static_residual", [q, target], [r, ca.jacobian(r, q)])
+    return model._static_residual
+
+
+class ArmOCP:
+    """The optimal-control problem (3.3)–(3.9), (3.18) for one arm, path, weights and horizon.
+
+    ``path`` is a callable t → (x̄, x̄̇, x̄̈) (see trajectory.StraightPath) with attributes t0 and
+    tf; the horizon [t_start, t_end] ⊇ [t0, tf] [s]; ``elbow_guess`` picks the IK branch."""
+
+    def __init__(self, model: ArmModel, path, weights: Weights, t_start: float, t_end: float,
+                 elbow_guess):
+        if not (t_start <= path.t0 and path.tf <= t_end):
+            raise ValueError("the horizon must contain the motion")
+        self.model, self.path, self.weights = model, path, weights
+        self.t_start, self.t_end = float(t_start), float(t_end)
+        self.elbow_guess = np.asarray(elbow_guess, float)
+        N, M = model.n_joints, model.n_elastic
+        self.n_joints, self.n_elastic = N, M
+        self.nx, self.nu, self.np = 2 * (N + M), N, 3 * N + 4
+        self._build()
+        self.x_start = self._boundary(self.t_start)
+        self.x_end = self._boundary(self.t_end)
+
+    # -- the problem's functions ------------------------------------------------------------------
+    def _build(self) -> None:
+        m, N, M = self.model, self.n_joints, self.n_elastic
+        x, u, p = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("p", self.np)
+        dqr, qe, dqrd, qed = x[:N], x[N:N + M], x[N + M:2 * N + M], x[2 * N + M:]
+        qr_ref, qrd_ref, qrdd_ref = p[:N], p[N:2 * N], p[2 * N:3 * N]
+        tip_ref, tipd_ref = p[3 * N:3 * N + 2], p[3 * N + 2:]
+        q = ca.vertcat(qr_ref + dqr, qe)
+        qd = ca.vertcat(qrd_ref + dqrd, qed)
+        qrdd = qrdd_ref + u
+        Mq = m.mass_matrix(q)
+        f = m.bias(q, qd)
+        qedd = -ca.solve(Mq[N:, N:], ca.mtimes(Mq[N:, :N], qrdd) + f[N:])        # (2.2)
+        xdot = ca.vertcat(dqrd, qed, u, qedd)                                     # (3.9)
+        tip = m.tip(q)
+        phi_r, phi_e = m.tip_jacobian(q)
+        tipd = ca.mtimes(phi_r, qd[:N]) + ca.mtimes(phi_e, qed)                    # (2.3)
+        w = self.weights
+        r = ca.vertcat(np.sqrt(w.position) * (tip - tip_ref), np.sqrt(w.velocity) * (tipd - tipd_ref),
+                       np.sqrt(w.control) * u)                                    # ½|r|² = L of (3.7)
+        tau = ca.mtimes(Mq[:N, :N], qrdd) + ca.mtimes(Mq[:N, N:], qedd) + f[:N]    # (2.1), Sec. 3.6
+        self.sym = {"x": x, "u": u, "p": p, "xdot": xdot, "residual": r, "L": 0.5 * ca.dot(r, r)}
+        self.ode = ca.Function("ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+        self.residual = ca.Function("residual", [x, u, p], [r], ["x", "u", "p"], ["r"])
+        self.outputs = ca.Function("outputs", [x, u, p], [q, qd, ca.vertcat(qrdd, qedd), tau, tip, tipd],
+                                   ["x", "u", "p"], ["q", "qd", "qdd", "tau", "tip", "tipd"])
+
+    def key(self) -> str:
+        """A hash of everything the problem's functions depend on (for caches of compiled code)."""
+        text = self.ode.serialize() + self.residual.serialize()
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    # -- time-dependent data ----------------------------------------------------------------------
+    def reference(self, t) -> np.ndarray:
+        """p(t) = (q_r*, q̇_r*, q̈_r*, x̄, x̄̇) at the times ``t`` (any order), (n_t, 3N+4): the rigid
+        joint motion of Eq. (3.1) by continuation along the sorted times."""
+        t = np.atleast_1d(np.asarray(t, float))
+        order = np.argsort(t, kind="stable")
+        ts = t[order]
+        pos, vel, acc = self.path(ts)
+        qr, qrd, qrdd = rigid_joint_trajectory(self.model, ts, pos, vel, acc, self.elbow_guess)
+        out = np.empty((t.size, self.np))
+        out[order] = np.hstack([qr, qrd, qrdd, pos, vel])
+        return out
+
+    def _boundary(self, t: float) -> np.ndarray:
+        """x(t0⁻), x(tf⁺) of (3.18): the static pose (2.6) relative to the rigid reference."""
+        p = self.reference([t])[0]
+        N = self.n_joints
+        qr, qe = static_pose(self.model, p[3 * N:3 * N + 2], p[:N])
+        return np.concatenate([qr - p[:N], qe, np.zeros(self.nx // 2)])
+
+    # -- results ----------------------------------------------------------------------------------
+    def evaluate(self, t, x, u, p=None) -> dict:
+        """Physical histories from states x (n_t, nx) and controls u (n_t, N) at times t: q, q̇, q̈
+        (joints then modes), τ (2.1), the predicted tip and its velocity, the desired ones, and
+        the Lagrangian (3.7)."""
+        p = self.reference(t) if p is None else p
+        n = len(t)
+        out = self.outputs.map(n)(np.asarray(x).T, np.asarray(u).T, p.T)
+        q, qd, qdd, tau, tip, tipd = (a.full().T for a in out)
+        N = self.n_joints
+        return {"t": np.asarray(t, float), "q": q, "qd": qd, "qdd": qdd, "tau": tau, "tip": tip,
+                "tip_velocity": tipd, "desired": p[:, 3 * N:3 * N + 2], "desired_velocity": p[:, 3 * N + 2:],
+                "reference_q": p[:, :N]}
+
+
+@dataclass
+class OCPSolution:
+    """A solved (or failed) problem. Histories on the uniform grid ``t`` over the horizon."""
+
+    method: str
+    status: str                 # "converged" or why not
+    converged: bool
+    iterations: int
+    cost: float                 # J of (3.6)
+    residual: float             # the method's own convergence measure (see ``residual_kind``)
+    residual_kind: str
+    t: np.ndarray
+    x: np.ndarray               # (n_t, nx)
+    u: np.ndarray               # (n_t, N) [rad/s²]
+    solve_time_s: float = 0.0
+    build_time_s: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    def histories(self, ocp: ArmOCP) -> dict:
+        return ocp.evaluate(self.t, self.x, self.u)
+
+
+def cost_of(ocp: ArmOCP, t, x, u, p=None) -> float:
+    """J of (3.6) by composite Simpson's rule on a uniform grid with an even number of steps
+    (trapezoid otherwise)."""
+    p = ocp.reference(t) if p is None else p
+    r = ocp.residual.map(len(t))(np.asarray(x).T, np.asarray(u).T, p.T).full()
+    L = 0.5 * np.sum(r * r, axis=0)
+    h = (t[-1] - t[0]) / (len(t) - 1)
+    if (len(t) - 1) % 2 == 0:
+        w = np.ones(len(t))
+        w[1:-1:2], w[2:-1:2] = 4, 2
+        return float(h / 3 * w @ L)
+    return float(h * (L.sum() - 0.5 * (L[0] + L[-1])))
