@@ -131,8 +131,10 @@ class ExudynRun:
 
 
 def simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step, links=None,
-                    solver="alpha", modulus_factor=1.0, order=2) -> ExudynRun:
-    """Build and run the Exudyn arm; results resampled on the grid 0, dt_out, …, t_end."""
+                    solver="alpha", modulus_factor=1.0, order=2, grid=None) -> ExudynRun:
+    """Build and run the Exudyn arm from rest, undeformed, at the joint angles ``q0`` [rad];
+    results resampled (linearly, from the sensor values at every step) on the grid 0, dt_out,
+    …, t_end, or on the times ``grid`` [s] if given (then ``dt_out`` is unused)."""
     import exudyn as exu
     import exudyn.itemInterface as eii
 
@@ -181,7 +183,7 @@ def simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step,
     mbs.SolveDynamic(ss, solverType=stype)
     simulate_s = time.perf_counter() - t_sim
 
-    grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out) if grid is None else np.asarray(grid, float)
     data = {k: mbs.GetSensorStoredData(s) for k, s in sensors.items()}
     ts = data["tip2p"][:, 0]
 
