@@ -1,0 +1,105 @@
+"""Verification of a feed-forward solution (issue 4, section 6): forward-simulate the full
+model with the torques τ(t), open loop and with a joint PD loop around the optimised joint
+trajectory, and measure how well the tip follows the desired path x̄(t) of Eq. (2.4): the
+tracking error during the motion and the residual vibration after it."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .model import ArmModel
+from .simulate import JointFeedback, SimResult, simulate
+
+
+@dataclass
+class TrackingFigures:
+    tip_error_max_m: float              # max |r − x̄| over the samples in [t0, tf]
+    tip_error_rms_m: float              # time-weighted RMS of |r − x̄| over [t0, tf]
+    residual_vibration_m: float         # max |r − x̄(tf)| for t ≥ tf
+    tip_velocity_error_max_m_s: float   # max |ṙ − x̄̇| over [t0, tf]
+    tip_velocity_error_rms_m_s: float   # time-weighted RMS of |ṙ − x̄̇| over [t0, tf]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _max_rms(t: np.ndarray, err: np.ndarray) -> tuple[float, float]:
+    """Largest sample and trapezoid-weighted RMS over time of a (non-negative) error."""
+    if t.size == 1:
+        return float(err[0]), float(err[0])
+    return float(np.max(err)), float(np.sqrt(np.trapezoid(err**2, t) / (t[-1] - t[0])))
+
+
+def tracking_figures(t, tip, tip_velocity, desired_pos, desired_vel, t0: float, tf: float) -> TrackingFigures:
+    """Tip tracking figures from samples at the times ``t`` (n_t,) [s]: the simulated tip
+    position ``tip`` and velocity ``tip_velocity`` (n_t, 2) [m, m/s] against the desired
+    ``desired_pos``, ``desired_vel`` (n_t, 2) at the same times. Errors are Euclidean norms;
+    the motion window is the samples in [t0, tf] [s]; the residual vibration is measured from
+    the desired final point x̄(tf) (linear between samples) over the samples at t ≥ tf."""
+    t = np.asarray(t, float)
+    tip, tip_velocity, desired_pos, desired_vel = (np.asarray(a, float).reshape(t.size, 2)
+                                                   for a in (tip, tip_velocity, desired_pos, desired_vel))
+    during = (t >= t0) & (t <= tf)
+    after = t >= tf
+    if not during.any() or not after.any():
+        raise ValueError(f"t: samples from {t[0]:g} to {t[-1]:g} s miss the motion [{t0:g}, {tf:g}] s or the time after it")
+    pos_max, pos_rms = _max_rms(t[during], np.linalg.norm(tip - desired_pos, axis=1)[during])
+    vel_max, vel_rms = _max_rms(t[during], np.linalg.norm(tip_velocity - desired_vel, axis=1)[during])
+    final = np.array([np.interp(tf, t, desired_pos[:, j]) for j in range(2)])
+    residual = float(np.max(np.linalg.norm(tip[after] - final, axis=1)))
+    return TrackingFigures(pos_max, pos_rms, residual, vel_max, vel_rms)
+
+
+def pd_gains(model: ArmModel, q_r, bandwidth_hz: float = 2.0, damping: float = 0.7) -> tuple[np.ndarray, np.ndarray]:
+    """Joint PD gains k_p = J ω², k_d = 2ζJω [N·m/rad, N·m·s/rad], ω = 2π·``bandwidth_hz``,
+    ζ = ``damping``, with J the diagonal of M_rr (Eq. (2.1)) at (q_r [rad], q_e = 0) [kg·m²]:
+    each joint, the others held and the links rigid, is then J θ̈ + k_d θ̇ + k_p θ = 0, a
+    second-order loop at ω with ratio ζ.
+
+    Default 2 Hz, ζ = 0.7. The loop is meant to hold the joints on the optimised trajectory
+    against drift (open loop the rigid-body motion is only neutrally stable), not to shape the
+    vibration: 2 Hz is well below the arm's first free-joint flexible frequency (13.8 Hz for
+    the paper's arm, docs/arm_model.md), which the feed-forward has to handle and where a
+    design on the rigid inertia would mean little, and fast enough (time constant
+    1/(ζω) ≈ 0.11 s) to correct within a 1 s move. Being above the locked-joint first
+    frequency (0.9 Hz), the loop leaves the arm's lowest modes near the locked-joint ones (at
+    the example's start pose 1.0 and 2.2 Hz with ratios 0.10 and 0.20). k_d acting on the hub
+    inertias alone (the elastic coordinates free) adds fast real poles (there 0.3 and 2.5 kHz):
+    the closed loop is stiff and ``simulate(integrator="auto")`` picks BDF.
+    """
+    N = model.n_joints
+    q = np.concatenate([np.asarray(q_r, float), np.zeros(model.n_elastic)])
+    J = np.diag(model.mass_matrix(q).full())[:N]
+    w = 2 * np.pi * bandwidth_hz
+    return J * w**2, 2 * damping * J * w
+
+
+def verify_feedforward(model: ArmModel, t, tau, q_ref, qd_ref, desired, t0: float, tf: float, *,
+                       t_end: float | None = None, dt_out: float | None = None, qe0=None, gains=None,
+                       integrator: str = "auto") -> dict[str, tuple[TrackingFigures, SimResult]]:
+    """Simulate the feed-forward torques ``tau`` (n_t, N) [N·m] sampled at ``t`` (n_t,) [s]
+    open loop ("open_loop") and with the joint PD loop around ``q_ref``, ``qd_ref`` (n_t, N)
+    [rad, rad/s] ("pd"), and measure each with ``tracking_figures``.
+
+    Both start at (q_ref[0], ``qe0``) with the rates (qd_ref[0], 0); ``qe0`` [m] defaults to the
+    static equilibrium (Eq. (2.6)). ``desired(t)`` returns the desired tip position and velocity
+    (n, 2) [m, m/s] (further outputs, such as an acceleration, are ignored). ``t_end`` [s]
+    defaults to the later of t[-1] and tf + (tf − t0) (at least one move duration of rest),
+    ``dt_out`` [s] to the sample step t[1] − t[0]; ``gains`` (k_p, k_d) to ``pd_gains`` at
+    q_ref[0]."""
+    t = np.asarray(t, float)
+    q_ref, qd_ref = np.asarray(q_ref, float), np.asarray(qd_ref, float)
+    t_end = max(t[-1], tf + (tf - t0)) if t_end is None else t_end
+    dt_out = float(t[1] - t[0]) if dt_out is None else dt_out
+    kp, kd = pd_gains(model, q_ref[0]) if gains is None else gains
+    qd0 = np.concatenate([qd_ref[0], np.zeros(model.n_elastic)])
+    loops = {"open_loop": None, "pd": JointFeedback(t, q_ref, qd_ref, kp, kd)}
+    out = {}
+    for name, feedback in loops.items():
+        res = simulate(model, t, tau, q_ref[0], t_end, dt_out, qe0=qe0, qd0=qd0,
+                       integrator=integrator, feedback=feedback)
+        pos, vel = desired(res.t)[:2]
+        out[name] = (tracking_figures(res.t, res.tip, res.tip_velocity, pos, vel, t0, tf), res)
+    return out
