@@ -162,7 +162,7 @@ def error(file, beta, positions, as_json):
 
 @cli.group()
 def arm():
-    """Planar n-link flexible arm (Kim & Lee): model and forward simulation."""
+    """Planar n-link flexible arm (Kim & Lee): model, simulation, inverse dynamics by optimal control."""
 
 
 def _load_arm(path: str):
@@ -274,6 +274,77 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
                f"wrote {out / 'sim.csv'} and sim.png")
 
 
+class Unconverged(Exception):
+    """The optimal-control solver did not converge (exit status 3); outputs are marked so."""
+
+
+@arm.command()
+@click.argument("file")
+@click.option("--method", type=click.Choice(["direct", "shooting"]), default=None,
+              help="direct (Hermite-Simpson + Gauss-Newton SQP, fast) or shooting (the paper's); default [ocp].method")
+@click.option("--out", "out_dir", required=True, help="folder for trajectory.csv, summary.json and the figures")
+@click.option("--no-verify", is_flag=True, help="skip the forward simulations that check the torques")
+@click.option("--no-figures", is_flag=True, help="write no figures")
+def solve(file, method, out_dir, no_verify, no_figures):
+    """Optimal joint trajectories and feed-forward torques for the file's [move] (Kim & Lee Sec. 3)."""
+    from .arm.simulate import SimulationError
+    from .arm.solve import solve as run
+    from .arm.trajectory import ReachError
+    from .io.writers import OutputFolder, dumps, write_csv
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    cfg, model = _load_arm(file)
+    if cfg.move is None or cfg.ocp is None:
+        raise InputError(f"{file}: {'move' if cfg.move is None else 'ocp'}: required for arm solve")
+    try:
+        res = run(cfg, model, method, verify=not no_verify)
+    except ReachError as exc:
+        raise InputError(f"{file}: move: {exc}") from None
+    except SimulationError as exc:
+        raise SolverError(f"verification simulation: {exc}") from None
+    sol = res.solution
+    summary = res.summary()
+    head, data = res.columns()
+    figures = ("fig04_joint_displacement", "fig05_joint_velocity", "fig06_joint_acceleration", "fig07_joint_torque",
+               "fig08_tip_path", "fig09_x_position", "fig10_x_velocity", "fig11_position_error",
+               "fig12_velocity_error")
+    with OutputFolder(out, managed=("trajectory.csv", "summary.json") + tuple(f + ".png" for f in figures)) as tmp:
+        write_csv(tmp / "trajectory.csv", head, data)
+        (tmp / "summary.json").write_text(dumps(summary) + "\n")
+        if not no_figures:
+            _solve_figures(res, cfg.title, tmp)
+    v = summary.get("verification")
+    line = (f"{sol.method}: {sol.status} after {sol.iterations} iterations, cost {sol.cost:.6g}, "
+            f"residual {sol.residual:.2e}; solve {sol.solve_time_s:.3f} s, build {sol.build_time_s:.3f} s; "
+            f"predicted tip error max {summary['tip_error_max_m'] * 1e6:.2f} um")
+    click.echo(line)
+    if v:
+        o, n = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
+        click.echo(f"open-loop simulation, tip error during the move: optimised max {o['tip_error_max_m'] * 1e6:.2f} um "
+                   f"(rms {o['tip_error_rms_m'] * 1e6:.2f}), non-optimised max {n['tip_error_max_m'] * 1e6:.2f} um "
+                   f"(rms {n['tip_error_rms_m'] * 1e6:.2f})")
+    click.echo(f"wrote {out / 'trajectory.csv'} and summary.json")
+    if not sol.converged:
+        raise Unconverged(f"{sol.method} did not converge: {sol.status}, residual {sol.residual:.3e} "
+                          f"after {sol.iterations} iterations; outputs in {out} are marked unconverged")
+
+
+def _solve_figures(res, title: str, folder: Path) -> None:
+    import matplotlib.pyplot as plt
+    from .plots.arm_ocp import solution_figures
+    sims = None
+    if res.verification is not None:
+        path = res.ocp.path
+        sims = {case: runs["open_loop"][1] for case, runs in res.verification.items()}
+        sims["desired_fn"] = lambda t: path(t)[:2]
+    for name, fig in solution_figures(res.histories, res.rigid, sims, title,
+                                      unconverged=not res.solution.converged).items():
+        fig.savefig(folder / f"{name}.png", dpi=110)
+        plt.close(fig)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -294,6 +365,9 @@ def main(argv=None) -> int:
     except SolverError as exc:
         click.echo(f"flexmotion: solver failed: {_one_line(exc)}", err=True)
         return 1
+    except Unconverged as exc:
+        click.echo(f"flexmotion: not converged: {_one_line(exc)}", err=True)
+        return 3
     except click.exceptions.Abort:
         click.echo("flexmotion: aborted", err=True)
         return 1

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .ocp import ArmOCP, OCPSolution, cost_of
+from .ocp import ArmOCP, OCPSolution, interpolate
 
 
 def point_function(ocp: ArmOCP) -> ca.Function:
@@ -187,17 +187,18 @@ class DirectSolver:
     # -- solve ------------------------------------------------------------------------------------
     def solve(self, guess: np.ndarray | None = None, tol: float = 1e-8, max_iter: int = 50) -> OCPSolution:
         """Gauss–Newton SQP from ``guess`` (z; default the rigid-IK trajectory: Δq_r = q_e = 0,
-        u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and the stationarity
-        |∇J + Cᵀν|∞ ≤ tol·(1 + |∇J(guess)|∞)."""
+        u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and either the stationarity
+        |∇J + Cᵀν|∞ ≤ tol·(1 + |∇J(guess)|∞) or the last step was below 1e-10·(1 + |z|∞)
+        (the stationarity residual has reached its rounding floor)."""
         t0 = time.perf_counter()
         z = np.zeros(self.nz) if guess is None else np.array(guess, float)
         status, mu, g_scale, nu_mult = "iteration limit", 0.0, None, None
         c_tol = tol * (1 + np.abs(self.ocp.x_start).max() + np.abs(self.ocp.x_end).max())
-        primal = dual = np.inf
+        primal = dual = step = np.inf
         iterations = 0
         for iterations in range(max_iter + 1):
             cost, grad, Hvals, c, Cvals = self._linearise(z)
-            KKT = self._kkt(Hvals, Cvals, 1e-12 * (1 + np.abs(Hvals).max()))
+            KKT = self._kkt(Hvals, Cvals, 0.0)
             g_scale = 1 + np.abs(grad).max() if g_scale is None else g_scale
             primal = np.abs(c).max()
             if nu_mult is not None:
@@ -207,8 +208,8 @@ class DirectSolver:
                 dual = np.abs(grad + (KKT @ full)[self._kkt_place[:self.nz]]).max() / g_scale
             if self.verbose:
                 print(f"  {iterations:3d} cost {cost:.12g} |c| {primal:.3e} dual {dual:.3e}")
-            if primal <= c_tol and dual <= tol:
-                status = "converged"
+            if primal <= c_tol and (dual <= tol or step <= 1e-10 * (1 + np.abs(z).max())):
+                status = "converged"       # stationary, or stalled at rounding level on a feasible point
                 break
             if iterations == max_iter:
                 break
@@ -237,6 +238,7 @@ class DirectSolver:
                 status = "line search failed"
                 break
             z = z + alpha * dz
+            step = alpha * np.abs(dz).max()
         solve_s = time.perf_counter() - t0
         residual = max(primal * tol / c_tol, dual)
         return self._solution(z, status, iterations, residual, solve_s)
@@ -249,14 +251,6 @@ class DirectSolver:
                            solve_time_s=solve_s, build_time_s=self.build_time_s,
                            info={"intervals": self.K, "step_s": self.h, "z": z})
 
-    def dense(self, sol: OCPSolution, t) -> tuple[np.ndarray, np.ndarray]:
-        """States (cubic Hermite of the collocation) and controls (linear) at times t."""
-        X, U = sol.x, sol.u
-        F = self._value_node(X.T, U.T, self.p_nodes.T)[0].full().T
-        t = np.asarray(t, float)
-        k = np.clip(((t - self.t[0]) / self.h).astype(int), 0, self.K - 1)
-        s = ((t - self.t[k]) / self.h)[:, None]
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-        x = h00 * X[k] + h10 * self.h * F[k] + h01 * X[k + 1] + h11 * self.h * F[k + 1]
-        u = (1 - s) * U[k] + s * U[k + 1]
-        return x, u
+    def dense(self, sol: OCPSolution, t):
+        """States and controls at times t (the collocation cubic; see ocp.interpolate)."""
+        return interpolate(self.ocp, sol, t)

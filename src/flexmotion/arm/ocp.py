@@ -184,6 +184,21 @@ class OCPSolution:
         return ocp.evaluate(self.t, self.x, self.u)
 
 
+def interpolate(ocp: ArmOCP, sol: OCPSolution, t) -> tuple[np.ndarray, np.ndarray]:
+    """States and controls of a solution at times t: x by the cubic Hermite through (x, ẋ) at
+    the solution's grid points (exactly the collocation polynomial of the direct method),
+    u linearly (the direct method's controls are piecewise linear)."""
+    T, X, U = sol.t, sol.x, sol.u
+    F = ocp.ode.map(len(T))(X.T, U.T, ocp.reference(T).T).full().T
+    t = np.asarray(t, float)
+    k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2)
+    h = (T[k + 1] - T[k])[:, None]
+    s = (t[:, None] - T[k][:, None]) / h
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    x = h00 * X[k] + h10 * h * F[k] + h01 * X[k + 1] + h11 * h * F[k + 1]
+    return x, (1 - s) * U[k] + s * U[k + 1]
+
+
 def cost_of(ocp: ArmOCP, t, x, u, p=None) -> float:
     """J of (3.6) by composite Simpson's rule on a uniform grid with an even number of steps
     (trapezoid otherwise)."""

@@ -61,15 +61,112 @@ class ModelConfig(Strict):
     damping: DampingConfig = DampingConfig()
 
 
+Point = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+
+
 class MoveConfig(Strict):
-    """A straight tip move with the cycloidal profile, Eqs. (4.1)–(4.4)."""
-    start: Annotated[list[Finite], Field(min_length=2, max_length=2)]
-    end: Annotated[list[Finite], Field(min_length=2, max_length=2)]
+    """The desired tip path: a straight line with the cycloidal profile, Eqs. (4.1)–(4.4), or a
+    polyline (stopping at each via point) or a spline through via points; at rest before t0
+    and after t0 + duration. The optimisation horizon is [0, t0 + duration + t_after]."""
+    start: Point
+    end: Point
+    shape: Literal["line", "polyline", "spline"] = "line"
+    via: list[Point] = []
     t0: NonNegative = 0.0
     duration: Positive = 1.0
     t_after: NonNegative = 1.0
     elbow_guess: list[Finite] | None = None
     dt: Positive = 0.002
+
+    @model_validator(mode="after")
+    def _via(self):
+        if self.shape == "line" and self.via:
+            raise ValueError("via: a line has no via points (use shape = \"polyline\" or \"spline\")")
+        if self.shape != "line" and not self.via:
+            raise ValueError(f"via: shape = \"{self.shape}\" needs at least one via point")
+        pts = np.array([self.start, *self.via, self.end])
+        if np.any(np.linalg.norm(np.diff(pts, axis=0), axis=1) == 0):
+            raise ValueError("via: two consecutive points of the path coincide")
+        return self
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.duration + self.t_after
+
+    def path(self):
+        from ..arm.trajectory import PolylinePath, SplinePath, StraightPath
+        if self.shape == "line":
+            return StraightPath(self.start, self.end, self.t0, self.duration)
+        cls = PolylinePath if self.shape == "polyline" else SplinePath
+        return cls([self.start, *self.via, self.end], self.t0, self.duration)
+
+
+Diagonal = Annotated[list[Positive], Field(min_length=1)] | Positive
+
+
+class TolerancesConfig(Strict):
+    """Eq. (3.8): weights from the largest allowed tip errors and joint-acceleration change."""
+    position: Positive = Field(description="largest allowed tip position error [m]")
+    velocity: Positive = Field(description="largest allowed tip velocity error [m/s]")
+    acceleration: Positive = Field(description="largest allowed joint acceleration change [rad/s^2]")
+
+
+class DirectConfig(Strict):
+    step: Positive | None = Field(None, description="largest collocation interval [s]; default from the dynamics")
+    compiled: bool = True
+    tol: Positive = 1e-8
+    max_iter: Annotated[int, Field(ge=1)] = 50
+
+
+class ShootingConfig(Strict):
+    step: Positive | None = Field(None, description="RK4 step [s]; default from the Hamiltonian's eigenvalues")
+    legs: Annotated[int, Field(ge=2)] | None = Field(None, description="2 = the paper's midpoint matching")
+    continuation: bool = True
+    tol: Positive = 1e-8
+    max_iter: Annotated[int, Field(ge=1)] = 50
+
+
+class VerifyConfig(Strict):
+    pd_bandwidth_hz: Positive | None = Field(None, description="joint PD loop bandwidth [Hz] (default 2)")
+    pd_damping: Positive | None = Field(None, description="joint PD loop damping ratio (default 0.7)")
+    t_settle: NonNegative = Field(0.5, description="simulate this long after the horizon [s]")
+
+
+class OCPConfig(Strict):
+    """Inverse kinematics by optimal control, Eqs. (3.6)–(3.8): the weights A_p, A_v and B are
+    given (a number for every diagonal entry, or one per entry) or set from [ocp.tolerances]."""
+    position_weight: Diagonal | None = Field(None, description="A_p [1/(m^2 s)]")
+    velocity_weight: Diagonal | None = Field(None, description="A_v [s/m^2]")
+    control_weight: Diagonal | None = Field(None, description="B [s^3/rad^2]")
+    tolerances: TolerancesConfig | None = None
+    method: Literal["direct", "shooting"] = "direct"
+    direct: DirectConfig = DirectConfig()
+    shooting: ShootingConfig = ShootingConfig()
+    verify: VerifyConfig = VerifyConfig()
+
+    @model_validator(mode="after")
+    def _weights(self):
+        given = [self.position_weight, self.velocity_weight, self.control_weight]
+        if self.tolerances is not None and any(w is not None for w in given):
+            raise ValueError("give the weights or [ocp.tolerances], not both")
+        if self.tolerances is None and any(w is None for w in given):
+            missing = [n for n, w in zip(("position_weight", "velocity_weight", "control_weight"), given) if w is None]
+            raise ValueError(f"{missing[0]}: required (or give [ocp.tolerances])")
+        return self
+
+    def weights(self, n_joints: int, horizon_s: float):
+        from ..arm.ocp import Weights
+        if self.tolerances is not None:
+            t = self.tolerances
+            return Weights.from_tolerances(horizon_s, t.position, t.velocity, t.acceleration, n_joints)
+
+        def diag(value, n, name):
+            vals = value if isinstance(value, list) else [value] * n
+            if len(vals) != n:
+                raise ValueError(f"ocp.{name}: {len(vals)} values for {n} entries")
+            return tuple(float(v) for v in vals)
+        return Weights(diag(self.position_weight, 2, "position_weight"), diag(self.velocity_weight, 2, "velocity_weight"),
+                       diag(self.control_weight, n_joints, "control_weight"))
 
 
 class ArmConfig(Strict):
@@ -77,10 +174,18 @@ class ArmConfig(Strict):
     model: ModelConfig = ModelConfig()
     links: Annotated[list[LinkConfig], Field(min_length=1)]
     move: MoveConfig | None = None
+    ocp: OCPConfig | None = None
 
     @model_validator(mode="after")
     def _lengths(self):
         n = len(self.links)
+        if self.ocp is not None:
+            if self.move is None:
+                raise ValueError("move: required with [ocp]")
+            try:
+                self.ocp.weights(n, self.move.t_end)
+            except ValueError as exc:
+                raise ValueError(str(exc)) from None
         if self.model.q0 is not None and len(self.model.q0) != n:
             raise ValueError(f"model.q0: {len(self.model.q0)} angles for {n} links")
         if self.move and self.move.elbow_guess is not None and len(self.move.elbow_guess) != n:

@@ -59,7 +59,7 @@ def _figure(num: int, caption: str, title: str, unconverged: bool, panels: list,
         ax.set_visible(False)
     for ax in axes[-ncols:]:
         ax.set_xlabel(xlabel)
-    fig.suptitle(f"Fig. {num} — {caption}" + (f" — {title}" if title else ""))
+    fig.suptitle(f"Fig. {num} — {caption}" + (f"\n{title}" if title else ""))
     if unconverged:
         fig.text(0.5, 0.5, BANNER, color="red", fontsize=18, fontweight="bold", ha="center",
                  va="center", rotation=15, alpha=0.7, zorder=10)
@@ -165,7 +165,7 @@ def solution_figures(opt: dict, rigid: dict, sims: dict | None = None, title: st
     path += [(*(d + k * (tip - d)).T, label + scaled, style) for label, style, _, tip, _, d, _ in cases]
     figs["fig08_tip_path"] = _figure(8, "Tracking of the straight path", panels=[("tip y [m]", path)],
                                      xlabel="tip x [m]", **common)
-    figs["fig08_tip_path"].axes[0].set_aspect("equal", adjustable="datalim")
+    # no equal aspect: across the path the axis stretches so that the deviations show
 
     for stem, num, caption, des, idx, ylabel in (
             ("fig09_x_position", 9, "Position on the x axis", "desired", 3, "tip x [m]"),

@@ -1,0 +1,186 @@
+"""Inverse kinematics and inverse dynamics of a flexible arm end to end (Kim & Lee Sec. 3–4):
+build the optimal-control problem from a configuration, solve it by the chosen method, turn
+the solution into joint trajectories and feed-forward torques (Sec. 3.6) on a uniform grid,
+and verify the torques by forward simulation of the full model against the rigid-model
+("non-optimised") torques of the same path.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from .model import ArmModel
+from .ocp import ArmOCP, OCPSolution, interpolate
+from .trajectory import rigid_joint_trajectory, rigid_torques
+
+METHODS = ("direct", "shooting")
+MAX_DIRECT_STEP = 0.01      # s
+STEP_RESOLUTION = 1.0       # h·ω_max of the stiffest kept mode (1.5 let the open-loop tip drift by 12 µm)
+
+
+def build_problem(cfg, model: ArmModel) -> ArmOCP:
+    """The ArmOCP of an ArmConfig with [move] and [ocp]: horizon [0, t0 + duration + t_after]."""
+    mv = cfg.move
+    weights = cfg.ocp.weights(model.n_joints, mv.t_end)
+    guess = mv.elbow_guess or [0.0] * model.n_joints
+    return ArmOCP(model, mv.path(), weights, 0.0, mv.t_end, guess)
+
+
+def stiffest_mode_rad_s(ocp: ArmOCP) -> float:
+    """Largest natural frequency of the elastic equation (2.2) with the joints moving as
+    prescribed (the dynamics of (3.9)), at the start of the horizon [rad/s]."""
+    m = ocp.model
+    q = np.concatenate([ocp.reference([ocp.t_start])[0, :m.n_joints], np.zeros(m.n_elastic)])
+    M_ee = m.mass_matrix(q).full()[m.n_joints:, m.n_joints:]
+    return float(np.sqrt(scipy.linalg.eigh(m.K_ee, M_ee, eigvals_only=True).max()))
+
+
+def default_direct_step(ocp: ArmOCP) -> float:
+    """Collocation interval: h·ω_max ≤ 1 and at most 10 ms [s]."""
+    return min(MAX_DIRECT_STEP, STEP_RESOLUTION / stiffest_mode_rad_s(ocp))
+
+
+@dataclass
+class SolveResult:
+    ocp: ArmOCP
+    solution: OCPSolution
+    histories: dict                 # the optimised solution on the output grid (ocp.evaluate)
+    rigid: dict                     # the rigid-IK joint motion and rigid-model torques, same grid
+    verification: dict | None = None
+    timings: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        sol, H, mv = self.solution, self.histories, self.ocp.path
+        inside = (H["t"] >= mv.t0) & (H["t"] <= mv.tf)
+        err = np.linalg.norm(H["tip"] - H["desired"], axis=1)[inside]
+        verr = np.linalg.norm(H["tip_velocity"] - H["desired_velocity"], axis=1)[inside]
+        w = self.ocp.weights
+        out = {
+            "method": sol.method, "status": sol.status, "converged": sol.converged,
+            "iterations": sol.iterations, "cost": sol.cost, "residual": sol.residual,
+            "residual_kind": sol.residual_kind,
+            "solve_time_s": sol.solve_time_s, "build_time_s": sol.build_time_s,
+            "tip_error_max_m": float(err.max()), "tip_error_rms_m": _rms(H["t"][inside], err),
+            "tip_velocity_error_max_m_s": float(verr.max()),
+            "max_joint_acceleration_change_rad_s2": np.abs(sol.u).max(axis=0),
+            "max_torque_Nm": np.abs(H["tau"]).max(axis=0),
+            "pre_actuation_s": _lead(H, mv.t0, self.ocp.n_joints),
+            "post_actuation_s": _lag(H, mv.tf, self.ocp.n_joints),
+            "horizon_s": [self.ocp.t_start, self.ocp.t_end], "motion_s": [mv.t0, mv.tf],
+            "weights": {"position": w.position, "velocity": w.velocity, "control": w.control},
+            "solver": {k: v for k, v in sol.info.items() if np.isscalar(v)},
+            "timings_s": self.timings,
+        }
+        if self.verification is not None:
+            out["verification"] = {case: {loop: figs.to_dict() for loop, (figs, _) in runs.items()}
+                                   for case, runs in self.verification.items()}
+        return out
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        """trajectory.csv: t, q1..qN, dq1..dqN, ddq1..ddqN, e1..eM, tau1..tauN, tip_x, tip_y,
+        tipd_x, tipd_y."""
+        H, N = self.histories, self.ocp.n_joints
+        M = H["q"].shape[1] - N
+        head = (["t"] + [f"q{i + 1}" for i in range(N)] + [f"dq{i + 1}" for i in range(N)]
+                + [f"ddq{i + 1}" for i in range(N)] + [f"e{k + 1}" for k in range(M)]
+                + [f"tau{i + 1}" for i in range(N)] + ["tip_x", "tip_y", "tipd_x", "tipd_y"])
+        data = np.column_stack([H["t"], H["q"][:, :N], H["qd"][:, :N], H["qdd"][:, :N], H["q"][:, N:],
+                                H["tau"], H["tip"], H["desired"]])
+        return head, data
+
+
+def _rms(t, e) -> float:
+    if len(t) < 2:
+        return float(np.abs(e).max())
+    return float(np.sqrt(np.trapezoid(e**2, t) / (t[-1] - t[0])))
+
+
+def _active(H, N, rel=1e-3):
+    """Where the joints move off the rest pose by more than rel × their largest motion."""
+    dq = np.abs(H["q"][:, :N] - H["q"][0, :N]).max(axis=1)
+    dqe = np.abs(H["q"][:, :N] - H["q"][-1, :N]).max(axis=1)
+    return dq, dqe, rel * max(dq.max(), 1e-300)
+
+
+def _lead(H, t0, N) -> float:
+    """How long before t0 the joints start to move (by 0.1 % of their travel) [s]."""
+    dq, _, tol = _active(H, N)
+    moving = np.nonzero(dq > tol)[0]
+    return float(max(0.0, t0 - H["t"][moving[0]])) if moving.size else 0.0
+
+
+def _lag(H, tf, N) -> float:
+    """How long after tf the joints are still moving (by 0.1 % of their travel) [s]."""
+    _, dqe, tol = _active(H, N)
+    moving = np.nonzero(dqe > tol)[0]
+    return float(max(0.0, H["t"][moving[-1]] - tf)) if moving.size else 0.0
+
+
+def make_solver(ocp: ArmOCP, method: str, options):
+    """The solver object for ``method`` with its [ocp.direct] or [ocp.shooting] options."""
+    if method == "direct":
+        from .direct import DirectSolver
+        step = options.step or default_direct_step(ocp)
+        return DirectSolver(ocp, step, compiled=options.compiled)
+    if method == "shooting":
+        from .shooting import ShootingSolver
+        return ShootingSolver(ocp, step=options.step, legs=options.legs)
+    raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def run_solver(solver, method: str, options) -> OCPSolution:
+    if method == "direct":
+        return solver.solve(tol=options.tol, max_iter=options.max_iter)
+    return solver.solve(tol=options.tol, max_iter=options.max_iter, continuation=options.continuation)
+
+
+def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True) -> SolveResult:
+    """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method."""
+    method = method or cfg.ocp.method
+    options = getattr(cfg.ocp, method)
+    t_start = time.perf_counter()
+    ocp = build_problem(cfg, model)
+    t_problem = time.perf_counter() - t_start
+    solver = make_solver(ocp, method, options)
+    sol = run_solver(solver, method, options)
+    sol.build_time_s += t_problem
+    mv = cfg.move
+    t = np.arange(0.0, mv.t_end + 0.5 * mv.dt, mv.dt)
+    t[-1] = min(t[-1], mv.t_end)
+    x, u = interpolate(ocp, sol, t)
+    H = ocp.evaluate(t, x, u)
+    H.update(n_joints=model.n_joints, t0=mv.t0, tf=mv.t0 + mv.duration)
+    p = ocp.reference(t)
+    N = model.n_joints
+    q_r, qd_r, qdd_r = p[:, :N], p[:, N:2 * N], p[:, 2 * N:3 * N]
+    rigid = {"t": t, "q": q_r, "qd": qd_r, "qdd": qdd_r, "tau": rigid_torques(model, q_r, qd_r, qdd_r)}
+    result = SolveResult(ocp, sol, H, rigid, timings={"problem": t_problem})
+    if verify:
+        t0 = time.perf_counter()
+        result.verification = verify_solution(cfg, model, result)
+        result.timings["verification"] = time.perf_counter() - t0
+    return result
+
+
+def verify_solution(cfg, model: ArmModel, result: SolveResult) -> dict:
+    """Forward simulations (Sec. 6 of the issue): the optimised torques and the rigid-model
+    torques, each open loop and with a joint PD loop around its own joint trajectory."""
+    from .verify import pd_gains, verify_feedforward
+    H, R, N = result.histories, result.rigid, model.n_joints
+    vc = cfg.ocp.verify
+    path = result.ocp.path
+    desired = lambda tt: path(tt)[:2]                                   # noqa: E731
+    t_end = result.ocp.t_end + vc.t_settle
+    kw = {k: v for k, v in (("bandwidth_hz", vc.pd_bandwidth_hz), ("damping", vc.pd_damping)) if v is not None}
+    gains = pd_gains(model, H["q"][0, :N], **kw)
+    common = dict(t_end=t_end, dt_out=cfg.move.dt, gains=gains)
+    return {
+        "optimised": verify_feedforward(model, H["t"], H["tau"], H["q"][:, :N], H["qd"][:, :N], desired,
+                                        path.t0, path.tf, qe0=H["q"][0, N:], **common),
+        "non_optimised": verify_feedforward(model, R["t"], R["tau"], R["q"], R["qd"], desired,
+                                            path.t0, path.tf, **common),
+    }
