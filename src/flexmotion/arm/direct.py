@@ -24,6 +24,7 @@ once per model and cached on disk (``codegen``).
 from __future__ import annotations
 
 import time
+import warnings
 
 import casadi as ca
 import numpy as np
@@ -58,10 +59,14 @@ class DirectSolver:
         fn = point_function(ocp)
         s = ocp.sym
         value = ca.Function("value", [s["x"], s["u"], s["p"]], [s["xdot"], s["residual"]])
-        self.reused_build = False
+        self.reused_build, self.compiled = False, False
         if compiled:
             from .codegen import compiled_functions
-            (fn, value), self.reused_build = compiled_functions([fn, value])
+            try:
+                (fn, value), self.reused_build = compiled_functions([fn, value])
+                self.compiled = True
+            except RuntimeError as exc:           # no compiler: the same functions, interpreted
+                warnings.warn(f"direct: running uncompiled ({exc})", RuntimeWarning, stacklevel=2)
         self._node, self._mid = fn.map(K + 1), fn.map(K)
         self._value_node, self._value_mid = value.map(K + 1), value.map(K)
         nx, nu = ocp.nx, ocp.nu
@@ -188,24 +193,25 @@ class DirectSolver:
     def solve(self, guess: np.ndarray | None = None, tol: float = 1e-8, max_iter: int = 50) -> OCPSolution:
         """Gauss–Newton SQP from ``guess`` (z; default the rigid-IK trajectory: Δq_r = q_e = 0,
         u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and either the stationarity
-        |∇J + Cᵀν|∞ ≤ tol·(1 + |∇J(guess)|∞) or the last step was below 1e-10·(1 + |z|∞)
+        |∇J + Cᵀν|∞ ≤ tol·(1 + max(|∇J|∞, |Cᵀν|∞)) or the last step was below 1e-10·(1 + |z|∞)
         (the stationarity residual has reached its rounding floor)."""
         t0 = time.perf_counter()
         z = np.zeros(self.nz) if guess is None else np.array(guess, float)
-        status, mu, g_scale, nu_mult = "iteration limit", 0.0, None, None
+        status, mu, nu_mult = "iteration limit", 0.0, None
         c_tol = tol * (1 + np.abs(self.ocp.x_start).max() + np.abs(self.ocp.x_end).max())
         primal = dual = step = np.inf
         iterations = 0
         for iterations in range(max_iter + 1):
             cost, grad, Hvals, c, Cvals = self._linearise(z)
             KKT = self._kkt(Hvals, Cvals, 0.0)
-            g_scale = 1 + np.abs(grad).max() if g_scale is None else g_scale
             primal = np.abs(c).max()
             if nu_mult is not None:
                 # stationarity ∇J + Cᵀν: the multiplier rows of KKT·(0, ν) are C ν... use the columns
                 full = np.zeros(self._kkt_n)
                 full[self._kkt_place[self.nz:]] = nu_mult
-                dual = np.abs(grad + (KKT @ full)[self._kkt_place[:self.nz]]).max() / g_scale
+                ctnu = (KKT @ full)[self._kkt_place[:self.nz]]
+                # relative to the terms that cancel at a solution: rounding leaves eps·|Cᵀν|
+                dual = np.abs(grad + ctnu).max() / (1 + max(np.abs(grad).max(), np.abs(ctnu).max()))
             if self.verbose:
                 print(f"  {iterations:3d} cost {cost:.12g} |c| {primal:.3e} dual {dual:.3e}")
             if primal <= c_tol and (dual <= tol or step <= 1e-10 * (1 + np.abs(z).max())):
@@ -216,10 +222,14 @@ class DirectSolver:
             rhs = np.empty(self._kkt_n)
             rhs[self._kkt_place] = np.concatenate([-grad, -c])
             try:
-                sol = spla.splu(KKT, permc_spec="NATURAL").solve(rhs)[self._kkt_place]
+                lu = spla.splu(KKT, permc_spec="NATURAL")
             except RuntimeError as exc:
                 status = f"KKT system singular ({exc})"
                 break
+            sol = lu.solve(rhs)
+            for _ in range(2):                  # iterative refinement: stiff links scale the KKT badly
+                sol += lu.solve(rhs - KKT @ sol)
+            sol = sol[self._kkt_place]
             dz, nu_mult = sol[:self.nz], sol[self.nz:]
             # backtracking on the l1 merit ½|R|² + μ|c|₁
             mu = max(mu, 1.1 * np.abs(nu_mult).max())
@@ -249,7 +259,8 @@ class DirectSolver:
         return OCPSolution("direct", status, status == "converged", iterations, cost, float(residual),
                            "max(scaled constraint violation, scaled KKT stationarity)", self.t, X, U,
                            solve_time_s=solve_s, build_time_s=self.build_time_s,
-                           info={"intervals": self.K, "step_s": self.h, "z": z})
+                           info={"intervals": self.K, "step_s": self.h, "compiled": self.compiled,
+                                 "reused_build": self.reused_build, "z": z})
 
     def dense(self, sol: OCPSolution, t):
         """States and controls at times t (the collocation cubic; see ocp.interpolate)."""
