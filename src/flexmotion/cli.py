@@ -320,6 +320,8 @@ def solve(file, method, out_dir, no_verify, no_figures):
             f"residual {sol.residual:.2e}; solve {sol.solve_time_s:.3f} s, build {sol.build_time_s:.3f} s; "
             f"predicted tip error max {summary['tip_error_max_m'] * 1e6:.2f} um")
     click.echo(line)
+    for w in summary["warnings"]:
+        click.echo(f"flexmotion: warning: {w}", err=True)
     if v:
         o, n = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
         click.echo(f"open-loop simulation, tip error during the move: optimised max {o['tip_error_max_m'] * 1e6:.2f} um "

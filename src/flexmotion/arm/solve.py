@@ -19,6 +19,7 @@ from .trajectory import rigid_joint_trajectory, rigid_torques
 
 METHODS = ("direct", "shooting")
 MAX_DIRECT_STEP = 0.01      # s
+DEFLECTION_LIMIT = 0.05     # of the link length: a warning beyond it (docs/arm_model.md)
 STEP_RESOLUTION = 1.0       # h·ω_max of the stiffest kept mode (1.5 let the open-loop tip drift by 12 µm)
 
 
@@ -75,9 +76,24 @@ class SolveResult:
             "solver": {k: v for k, v in sol.info.items() if np.isscalar(v)},
             "timings_s": self.timings,
         }
+        ratio = self.deflection_ratios()
+        out["max_link_deflection_ratio"] = ratio
+        out["warnings"] = [f"link {i + 1} bends by {r:.1%} of its length: beyond {DEFLECTION_LIMIT:.0%} the "
+                           "second-order model loses accuracy (slow the move or stiffen the link)"
+                           for i, r in enumerate(ratio) if r > DEFLECTION_LIMIT]
         if self.verification is not None:
             out["verification"] = {case: {loop: figs.to_dict() for loop, (figs, _) in runs.items()}
                                    for case, runs in self.verification.items()}
+        return out
+
+    def deflection_ratios(self) -> list[float]:
+        """Largest tip deflection |w_i(l_i)| of each link over the horizon, over its length."""
+        N, o, out = self.ocp.n_joints, 0, []
+        for lm in self.ocp.model.reduced:
+            k = lm.tip_deflection.size
+            w = self.histories["q"][:, N + o:N + o + k] @ lm.tip_deflection
+            out.append(float(np.abs(w).max() / lm.spec.length))
+            o += k
         return out
 
     def columns(self) -> tuple[list[str], np.ndarray]:

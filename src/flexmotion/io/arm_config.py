@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
 from ..arm.links import LinkSpec
 from ..arm.model import ArmOptions
@@ -101,7 +101,16 @@ class MoveConfig(Strict):
         return cls([self.start, *self.via, self.end], self.t0, self.duration)
 
 
-Diagonal = Annotated[list[Positive], Field(min_length=1)] | Positive
+def _as_list(value):
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return [value]
+    if not isinstance(value, list):
+        raise ValueError("must be a number or a list of numbers")
+    return value
+
+
+# a diagonal: one value for every entry, or one per entry
+Diagonal = Annotated[list[Positive], Field(min_length=1), BeforeValidator(_as_list)]
 
 
 class TolerancesConfig(Strict):
@@ -160,8 +169,8 @@ class OCPConfig(Strict):
             t = self.tolerances
             return Weights.from_tolerances(horizon_s, t.position, t.velocity, t.acceleration, n_joints)
 
-        def diag(value, n, name):
-            vals = value if isinstance(value, list) else [value] * n
+        def diag(vals, n, name):
+            vals = vals * n if len(vals) == 1 else vals
             if len(vals) != n:
                 raise ValueError(f"ocp.{name}: {len(vals)} values for {n} entries")
             return tuple(float(v) for v in vals)

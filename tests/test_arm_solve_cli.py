@@ -1,0 +1,126 @@
+"""``flexmotion arm solve``: the files it writes, its figures, exit status 3 when the solver
+does not converge, and bad input (one line naming the key, exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cli_support import assert_bad_input, edit_toml, run, strict_json
+from flexmotion.arm.trajectory import straight_line
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"
+PRECISE = Path(__file__).resolve().parents[1] / "examples" / "arm_precise.toml"
+# a shorter horizon and coarser links keep the runs quick
+FAST = {"links.0.elements": "4", "links.1.elements": "4", "move.t0": "0.2", "move.duration": "0.6",
+        "move.t_after": "0.3", "move.dt": "0.005"}
+FIGURES = [f"fig{n:02d}_{s}.png" for n, s in ((4, "joint_displacement"), (5, "joint_velocity"),
+           (6, "joint_acceleration"), (7, "joint_torque"), (8, "tip_path"), (9, "x_position"),
+           (10, "x_velocity"), (11, "position_error"), (12, "velocity_error"))]
+SUMMARY_KEYS = {"method", "status", "converged", "iterations", "cost", "solve_time_s", "build_time_s",
+                "tip_error_max_m", "tip_error_rms_m", "verification"}
+
+
+def config(tmp_path, set=None, example=EXAMPLE, remove=(), **kw):
+    fast = {k: v for k, v in FAST.items() if k.rsplit(".", 1)[0] not in remove}
+    return edit_toml(example, tmp_path, set={**fast, **(set or {})}, remove=remove, **kw)
+
+
+def read(path: Path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], float)
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("solve")
+    cfg = config(tmp)
+    out = tmp / "out"
+    from flexmotion.cli import main
+    rc = main(["arm", "solve", str(cfg), "--out", str(out)])
+    return rc, out
+
+
+def test_solve_writes_the_trajectory_summary_and_figures(solved):
+    rc, out = solved
+    assert rc == 0
+    head, data = read(out / "trajectory.csv")
+    assert head == ["t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "e1", "e2", "e3", "tau1", "tau2",
+                    "tip_x", "tip_y", "tipd_x", "tipd_y"]
+    t = data[:, 0]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(1.1) and np.allclose(np.diff(t), 0.005)
+    x, _, _ = straight_line(t, (0.9, 0.3), (0.9, 0.8), 0.2, 0.6)
+    assert np.abs(data[:, 14:16] - x).max() < 1e-12                    # tipd is the desired path
+    # dq is the derivative of q and ddq that of dq (central differences, O(h²))
+    h = 0.005
+    assert np.abs(np.gradient(data[:, 1:3], h, axis=0) - data[:, 3:5])[1:-1].max() < 1e-3 * np.abs(data[:, 3:5]).max()
+    assert np.abs(np.gradient(data[:, 3:5], h, axis=0) - data[:, 5:7])[1:-1].max() < 2e-2 * np.abs(data[:, 5:7]).max()
+    summary = strict_json((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(summary) and summary["method"] == "direct" and summary["converged"] is True
+    v = summary["verification"]
+    assert set(v) == {"optimised", "non_optimised"} and set(v["optimised"]) == {"open_loop", "pd"}
+    # the forward simulation driven by the written torques retraces the predicted tip
+    assert v["optimised"]["open_loop"]["tip_error_max_m"] == pytest.approx(summary["tip_error_max_m"], rel=1e-2)
+    for f in FIGURES:
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_precise_weights_beat_the_rigid_torques_twentyfold(tmp_path, capsys):
+    """Eq. (3.8) weights from a 20 µm tolerance: the simulated tip error during the move is
+    at most 1/20 of the rigid-model torques' (the model's own check; Exudyn in benchmarks/)."""
+    cfg = config(tmp_path, example=PRECISE, set={"move.duration": "1.0"})   # the example's move
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures"], capsys)
+    assert rc == 0, err
+    v = strict_json((tmp_path / "o" / "summary.json").read_text())["verification"]
+    opt, rigid = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
+    assert opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
+
+
+def test_unconverged_exits_3_and_marks_the_outputs(tmp_path, capsys):
+    cfg = config(tmp_path, append="direct = { max_iter = 1 }\n")
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-verify"], capsys)
+    assert rc == 3 and "Traceback" not in err
+    assert len(err.splitlines()) == 1 and "not converged" in err and "residual" in err
+    summary = strict_json((tmp_path / "o" / "summary.json").read_text())
+    assert summary["converged"] is False and summary["status"] == "iteration limit"
+
+
+BAD = [
+    (dict(append="[ocp.tolerances]\nposition = 1e-5\nvelocity = 1e-3\nacceleration = 1.0\n"), "ocp", "not both"),
+    (dict(remove=["ocp.control_weight"]), "control_weight", "required"),
+    (dict(set={"ocp.position_weight": "-1.0"}), "ocp.position_weight.0", "greater than 0"),
+    (dict(set={"ocp.velocity_weight": "[1.0, 0.0]"}), "ocp.velocity_weight.1", "greater than 0"),
+    (dict(set={"ocp.control_weight": "[1.0, 2.0, 3.0]"}), "ocp.control_weight", "3 values for 2 entries"),
+    (dict(set={"ocp.control_weight": '"x"'}), "ocp.control_weight", "a number or a list"),
+    (dict(set={"ocp.method": '"newton"'}), "ocp.method", "Input should be"),
+    (dict(add={"ocp": "colour = 1"}), "ocp.colour", "unknown key"),
+    (dict(add={"move": "via = [[1.0, 0.5]]"}), "via", "a line has no via points"),
+    (dict(add={"move": 'shape = "spline"'}), "via", "needs at least one via point"),
+    (dict(add={"move": 'shape = "polyline"\nvia = [[0.9, 0.3]]'}), "via", "coincide"),
+    (dict(add={"ocp": "direct = { step = -0.01 }"}), "ocp.direct.step", "greater than 0"),
+    (dict(add={"ocp": "shooting = { legs = 1 }"}), "ocp.shooting.legs", "greater than or equal to 2"),
+    (dict(set={"move.end": "[2.0, 0.8]"}), "move", "out of reach"),
+    (dict(remove=["move"]), "move", "required"),
+    (dict(remove=["ocp"]), "ocp", "required"),
+]
+
+
+@pytest.mark.parametrize("edits,name,problem", BAD)
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, edits, name, problem):
+    edits = dict(edits)
+    cfg = config(tmp_path, set=edits.pop("set", None), **edits)
+    out = tmp_path / "o"
+    rc, so, se = run(["arm", "solve", cfg, "--out", out], capsys)
+    assert_bad_input(rc, so, se, names=name, problem=problem, out_dir=out)
+
+
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    cfg = config(tmp_path)
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    rc, so, se = run(["arm", "solve", cfg, "--out", target], capsys)
+    assert_bad_input(rc, so, se, names="--out", problem="not a folder")
