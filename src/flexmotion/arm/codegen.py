@@ -1,14 +1,16 @@
-"""Compiled CasADi functions, cached on disk by content.
+"""Compiled CasADi functions, cached on disk by content, called straight on numpy buffers.
 
 CasADi's SX virtual machine runs the arm's expressions at a few hundred million operations a
-second; generated C compiled with -O2 runs them several times faster. The build takes a few
-seconds, so the shared library is cached under ``$FLEXMOTION_CACHE`` (default
-``~/.cache/flexmotion``), named by a hash of the generated source: a changed model gets a new
-build, an unchanged one is reused.
+second, and turning its DM results into numpy arrays costs about as much again. The generated
+C compiled with -O2 is several times faster, and calling it through ctypes on numpy arrays
+copies nothing. The build takes a few seconds, so the shared library is cached under
+``$FLEXMOTION_CACHE`` (default ``~/.cache/flexmotion``), named by a hash of the generated
+source: a changed model gets a new build, an unchanged one is reused.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -17,6 +19,9 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
+
+_REAL_P = ctypes.POINTER(ctypes.c_double)
 
 
 def cache_dir() -> Path:
@@ -24,36 +29,67 @@ def cache_dir() -> Path:
 
 
 def compiler() -> str | None:
-    """The C compiler to use (``$CC``, else cc or gcc on the path), or None."""
+    """The C compiler to use (``$CC``, else cc, gcc or clang on the path), or None."""
     for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if name and shutil.which(name):
             return name
     return None
 
 
-def compiled_functions(fns: list[ca.Function], tag: str = "") -> tuple[list[ca.Function], bool]:
-    """``fns`` compiled into one shared library, as external functions, and whether a cached
-    build was reused. Raises RuntimeError if there is no C compiler or the build fails."""
+class NativeFunction:
+    """A compiled CasADi function with dense inputs and outputs. Called with numpy arrays, it
+    returns each output (r, c) as a new C-ordered (c, r) array: CasADi's column-major data as
+    it lies in memory, so a mapped function's output k is row block k."""
+
+    def __init__(self, lib: ctypes.CDLL, fn: ca.Function):
+        self._fn = getattr(lib, fn.name())
+        self._fn.restype = ctypes.c_int
+        self.name = fn.name()
+        self.in_shapes = [fn.size_in(i) for i in range(fn.n_in())]
+        self.out_shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        self._arg = (_REAL_P * max(fn.sz_arg(), 1))()
+        self._res = (_REAL_P * max(fn.sz_res(), 1))()
+        self._iw = (ctypes.c_longlong * max(fn.sz_iw(), 1))()
+        self._w = (ctypes.c_double * max(fn.sz_w(), 1))()
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        keep = []
+        for i, (a, (r, c)) in enumerate(zip(inputs, self.in_shapes)):
+            a = np.ascontiguousarray(a, dtype=float)
+            if a.size != r * c:
+                raise ValueError(f"{self.name}: input {i} has {a.size} values, expected {r * c}")
+            keep.append(a)
+            self._arg[i] = a.ctypes.data_as(_REAL_P)
+        outs = [np.empty((c, r)) for r, c in self.out_shapes]
+        for i, o in enumerate(outs):
+            self._res[i] = o.ctypes.data_as(_REAL_P)
+        if self._fn(self._arg, self._res, self._iw, self._w, 0) != 0:
+            raise RuntimeError(f"{self.name}: evaluation failed")
+        return outs
+
+
+def compiled_functions(fns: list[ca.Function]) -> tuple[list[NativeFunction], bool]:
+    """``fns`` (with dense inputs and outputs) compiled into one shared library, and whether a
+    cached build was reused. Raises RuntimeError if there is no C compiler or the build fails."""
     cc = compiler()
     if cc is None:
-        raise RuntimeError("no C compiler found (set CC); run without compilation")
-    name = "_".join(f.name() for f in fns)
+        raise RuntimeError("no C compiler found (set CC)")
     with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        gen = ca.CodeGenerator("flexmotion_fns.c", {"with_header": False, "casadi_int": "long long int"})
         for fn in fns:
             gen.add(fn)
-        source = Path(tmp) / f"{name}.c"
         gen.generate(str(Path(tmp)) + os.sep)
-        text = source.read_text()
-        digest = hashlib.sha256((text + tag).encode()).hexdigest()[:20]
-        target = cache_dir() / f"{name}_{digest}.so"
+        source = Path(tmp) / "flexmotion_fns.c"
+        digest = hashlib.sha256(source.read_bytes()).hexdigest()[:20]
+        target = cache_dir() / f"fns_{digest}.so"
         reused = target.exists()
         if not reused:
             target.parent.mkdir(parents=True, exist_ok=True)
             partial = target.with_suffix(f".{os.getpid()}.tmp")
-            cmd = [cc, "-O2", "-shared", "-fPIC", "-o", str(partial), str(source), "-lm"]
-            run = subprocess.run(cmd, capture_output=True, text=True)
+            run = subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(partial), str(source), "-lm"],
+                                 capture_output=True, text=True)
             if run.returncode != 0:
-                raise RuntimeError(f"C build failed: {run.stderr.strip().splitlines()[-1:]}")
-            os.replace(partial, target)        # atomic: concurrent runs never load a partial file
-    return [ca.external(f.name(), str(target)) for f in fns], reused
+                raise RuntimeError(f"C build failed: {' '.join(run.stderr.strip().splitlines()[-1:])}")
+            os.replace(partial, target)        # atomic: a concurrent run never loads a partial file
+    lib = ctypes.CDLL(str(target))
+    return [NativeFunction(lib, fn) for fn in fns], reused

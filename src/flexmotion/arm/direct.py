@@ -10,9 +10,9 @@ discretisation. X_0 and X_K are fixed by (3.18). The cost (3.6) is integrated by
 on the same nodes and midpoints, so it is a sum of squares ½|R(z)|².
 
 Solver. Gauss–Newton SQP: each iteration solves the equality-constrained least-squares QP
-(Hessian JᵀJ, exact Jacobians from CasADi) through its sparse KKT system. The system is
-block-banded in time (what a Riccati recursion would exploit) and a sparse LU solves it in
-O(K). A backtracking line search on an ℓ1 merit function follows. It stops when the constraint
+(Hessian JᵀJ, exact Jacobians from CasADi) through its KKT system. Ordered by time (X_k, U_k
+and the multipliers of interval k together) the system is banded, bandwidth ≈ 1.5 (2n_x + n_u),
+and LAPACK's band LU solves it in O(K), the work of a Riccati recursion. A backtracking line search on an ℓ1 merit function follows. It stops when the constraint
 violation and the KKT stationarity of the exact problem are below tolerance, so the point is a
 first-order solution of the NLP itself whatever the Hessian approximation.
 
@@ -29,7 +29,7 @@ import warnings
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 from .ocp import ArmOCP, OCPSolution, interpolate
 
@@ -38,8 +38,15 @@ def point_function(ocp: ArmOCP) -> ca.Function:
     """(x, u, p) → f, ∂f/∂x, ∂f/∂u, r, ∂r/∂x, ∂r/∂u at one instant (½|r|² = L of (3.7))."""
     s = ocp.sym
     x, u, p, f, r = s["x"], s["u"], s["p"], s["xdot"], s["residual"]
-    return ca.Function("point", [x, u, p], [f, ca.jacobian(f, x), ca.jacobian(f, u), r,
-                                           ca.jacobian(r, x), ca.jacobian(r, u)])
+    outs = [f, ca.jacobian(f, x), ca.jacobian(f, u), r, ca.jacobian(r, x), ca.jacobian(r, u)]
+    return ca.Function("point", [x, u, p], [ca.densify(o) for o in outs])
+
+
+def _interpreted(fn: ca.Function):
+    """Call ``fn`` in CasADi's virtual machine, outputs laid out as NativeFunction's: (c, r)."""
+    def call(*inputs):
+        return [o.full().T for o in fn(*[np.asarray(a).T for a in inputs])]
+    return call
 
 
 class DirectSolver:
@@ -58,17 +65,18 @@ class DirectSolver:
         self.p_nodes, self.p_mid = p[::2], p[1::2]
         fn = point_function(ocp)
         s = ocp.sym
-        value = ca.Function("value", [s["x"], s["u"], s["p"]], [s["xdot"], s["residual"]])
+        value = ca.Function("value", [s["x"], s["u"], s["p"]], [ca.densify(s["xdot"]), ca.densify(s["residual"])])
+        maps = [fn.map(K + 1), fn.map(K), value.map(K + 1), value.map(K)]
         self.reused_build, self.compiled = False, False
+        calls = [_interpreted(m) for m in maps]
         if compiled:
             from .codegen import compiled_functions
             try:
-                (fn, value), self.reused_build = compiled_functions([fn, value])
+                calls, self.reused_build = compiled_functions(maps)
                 self.compiled = True
             except RuntimeError as exc:           # no compiler: the same functions, interpreted
                 warnings.warn(f"direct: running uncompiled ({exc})", RuntimeWarning, stacklevel=2)
-        self._node, self._mid = fn.map(K + 1), fn.map(K)
-        self._value_node, self._value_mid = value.map(K + 1), value.map(K)
+        self._node, self._mid, self._value_node, self._value_mid = calls
         nx, nu = ocp.nx, ocp.nu
         self.nb = nb = nx + nu                 # z = [X_0, U_0, X_1, U_1, ..., X_K, U_K]
         self.nz, self.nc = nb * (K + 1), nx * (K + 2)
@@ -110,16 +118,33 @@ class DirectSolver:
         self._kkt_indices = (uniq % n).astype(np.int32)
         self._kkt_indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
         self._kkt_nh, self._kkt_place, self._kkt_n = n_h, place, n
+        # LAPACK band storage (dgbtrf): A[i, j] at ab[kl + ku + i − j, j], Fortran order
+        rows_u = self._kkt_indices
+        cols_u = self._kkt_cols = np.repeat(np.arange(n), np.diff(self._kkt_indptr))
+        self._kl = self._ku = int(np.abs(rows_u - cols_u).max())
+        self._ldab = 2 * self._kl + self._ku + 1
+        self._band_slot = (self._kl + self._ku + rows_u - cols_u) + cols_u * self._ldab
 
-    def _kkt(self, Hvals, Cvals, reg):
-        """The KKT matrix in CSC form from the Hessian and constraint-Jacobian values."""
+    def _kkt(self, Hvals, Cvals) -> sp.csc_matrix:
+        """The KKT matrix from the Hessian and constraint-Jacobian values (CSC)."""
         data = np.bincount(self._kkt_slot, weights=np.concatenate([Hvals, Cvals, Cvals]),
                            minlength=self._kkt_indices.size)
-        A = sp.csc_matrix((data, self._kkt_indices, self._kkt_indptr), shape=(self._kkt_n,) * 2)
-        if reg:
-            diag = self._kkt_place[:self.nz]
-            A = A + sp.csc_matrix((np.full(self.nz, reg), (diag, diag)), shape=A.shape)
-        return A
+        return sp.csc_matrix((data, self._kkt_indices, self._kkt_indptr), shape=(self._kkt_n,) * 2)
+
+    def _factorise(self, A: sp.csc_matrix):
+        """LU of S A S in LAPACK band storage, S the symmetric equilibration (rows and columns
+        to a unit largest entry, about: stiff links put ω²h ~ 1e6 next to 1 in the defects)."""
+        big = np.maximum(np.maximum.reduceat(np.abs(A.data), self._kkt_indptr[:-1]), 1e-300)  # symmetric
+        scale = 1 / np.sqrt(big)
+        ab = np.zeros((self._ldab, self._kkt_n), order="F")
+        ab.ravel(order="K")[self._band_slot] = A.data * scale[self._kkt_indices] * scale[self._kkt_cols]
+        lu, piv, info = lapack.dgbtrf(ab, self._kl, self._ku, overwrite_ab=True)
+        return lu, piv, info, scale
+
+    def _band_solve(self, factors, b):
+        lu, piv, _, scale = factors
+        y, info = lapack.dgbtrs(lu, self._kl, self._ku, b * scale, piv)
+        return y * scale
 
     # -- transcription ------------------------------------------------------------------------
     def _split(self, z):
@@ -137,20 +162,20 @@ class DirectSolver:
     def _value(self, z):
         """Cost ½|R|² and constraints c (values only, for the line search)."""
         X, U = self._split(z)
-        F, Rn = (a.full() for a in self._value_node(X.T, U.T, self.p_nodes.T))
-        F, Rn = F.T, Rn * self._wn
+        F, Rn = self._value_node(X, U, self.p_nodes)
+        Rn = Rn * self._wn[:, None]
         Xm, Um = self._midpoints(X, U, F)
-        Fm, Rm = (a.full() for a in self._value_mid(Xm.T, Um.T, self.p_mid.T))
-        Fm, Rm = Fm.T, Rm * self._wm
+        Fm, Rm = self._value_mid(Xm, Um, self.p_mid)
+        Rm = Rm * self._wm
         return 0.5 * (np.sum(Rn * Rn) + np.sum(Rm * Rm)), self._defects(X, U, F, Fm)
 
     def _linearise(self, z):
         """Cost, gradient, Gauss–Newton Hessian, constraints and their Jacobian at z."""
         K, nx, nu, h = self.K, self.ocp.nx, self.ocp.nu, self.h
         X, U = self._split(z)
-        F, A, B, R, Rx, Ru = self._unpack(self._node(X.T, U.T, self.p_nodes.T), K + 1)
+        F, A, B, R, Rx, Ru = self._unpack(self._node(X, U, self.p_nodes), K + 1)
         Xm, Um = self._midpoints(X, U, F)
-        Fm, Am, Bm, Rm, Rxm, Rum = self._unpack(self._mid(Xm.T, Um.T, self.p_mid.T), K)
+        Fm, Am, Bm, Rm, Rxm, Rum = self._unpack(self._mid(Xm, Um, self.p_mid), K)
         I = np.eye(nx)
         # ∂x_m/∂(X_k, U_k, X_k+1, U_k+1) and ∂u_m/∂(...), (K, nx|nu, 2nb)
         dxm = np.concatenate([I / 2 + h / 8 * A[:-1], h / 8 * B[:-1],
@@ -184,10 +209,11 @@ class DirectSolver:
 
     @staticmethod
     def _unpack(out, n):
-        f, fx, fu, r, rx, ru = (a.full() for a in out)
-        nx, nu, nr = f.shape[0], fu.shape[1] // n, r.shape[0]
-        return (f.T, fx.reshape(nx, n, nx).transpose(1, 0, 2), fu.reshape(nx, n, nu).transpose(1, 0, 2),
-                r.T, rx.reshape(nr, n, nx).transpose(1, 0, 2), ru.reshape(nr, n, nu).transpose(1, 0, 2))
+        """Mapped outputs (c, r) → values (n, rows) and Jacobians (n, rows, cols)."""
+        f, fx, fu, r, rx, ru = out
+        nx, nr = f.shape[1], r.shape[1]
+        jac = lambda a, rows: a.reshape(n, -1, rows).transpose(0, 2, 1)       # noqa: E731
+        return f, jac(fx, nx), jac(fu, nx), r, jac(rx, nr), jac(ru, nr)
 
     # -- solve ------------------------------------------------------------------------------------
     def solve(self, guess: np.ndarray | None = None, tol: float = 1e-8, max_iter: int = 50) -> OCPSolution:
@@ -203,7 +229,7 @@ class DirectSolver:
         iterations = 0
         for iterations in range(max_iter + 1):
             cost, grad, Hvals, c, Cvals = self._linearise(z)
-            KKT = self._kkt(Hvals, Cvals, 0.0)
+            KKT = self._kkt(Hvals, Cvals)
             primal = np.abs(c).max()
             if nu_mult is not None:
                 # stationarity ∇J + Cᵀν: the multiplier rows of KKT·(0, ν) are C ν... use the columns
@@ -213,7 +239,7 @@ class DirectSolver:
                 # relative to the terms that cancel at a solution: rounding leaves eps·|Cᵀν|
                 dual = np.abs(grad + ctnu).max() / (1 + max(np.abs(grad).max(), np.abs(ctnu).max()))
             if self.verbose:
-                print(f"  {iterations:3d} cost {cost:.12g} |c| {primal:.3e} dual {dual:.3e}")
+                print(f"  {iterations:3d} cost {cost:.12g} |c| {primal:.3e} dual {dual:.3e} step {step:.2e}")
             if primal <= c_tol and (dual <= tol or step <= 1e-10 * (1 + np.abs(z).max())):
                 status = "converged"       # stationary, or stalled at rounding level on a feasible point
                 break
@@ -221,14 +247,13 @@ class DirectSolver:
                 break
             rhs = np.empty(self._kkt_n)
             rhs[self._kkt_place] = np.concatenate([-grad, -c])
-            try:
-                lu = spla.splu(KKT, permc_spec="NATURAL")
-            except RuntimeError as exc:
-                status = f"KKT system singular ({exc})"
+            factors = self._factorise(KKT)
+            if factors[2] != 0:
+                status = f"KKT system singular (LAPACK dgbtrf info {factors[2]})"
                 break
-            sol = lu.solve(rhs)
+            sol = self._band_solve(factors, rhs)
             for _ in range(2):                  # iterative refinement: stiff links scale the KKT badly
-                sol += lu.solve(rhs - KKT @ sol)
+                sol += self._band_solve(factors, rhs - KKT @ sol)
             sol = sol[self._kkt_place]
             dz, nu_mult = sol[:self.nz], sol[self.nz:]
             # backtracking on the l1 merit ½|R|² + μ|c|₁

@@ -80,7 +80,7 @@ class SolveResult:
         out["max_link_deflection_ratio"] = ratio
         out["warnings"] = [f"link {i + 1} bends by {r:.1%} of its length: beyond {DEFLECTION_LIMIT:.0%} the "
                            "second-order model loses accuracy (slow the move or stiffen the link)"
-                           for i, r in enumerate(ratio) if r > DEFLECTION_LIMIT]
+                           for i, r in enumerate(ratio) if r > DEFLECTION_LIMIT and sol.converged]
         if self.verification is not None:
             out["verification"] = {case: {loop: figs.to_dict() for loop, (figs, _) in runs.items()}
                                    for case, runs in self.verification.items()}
