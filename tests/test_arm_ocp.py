@@ -188,3 +188,13 @@ def test_iteration_limit_is_reported_as_not_converged():
     ocp = paper_problem()
     sol = DirectSolver(ocp, 0.02, compiled=False).solve(max_iter=1)
     assert not sol.converged and sol.status == "iteration limit" and sol.residual > 1e-8
+
+
+def test_grid_puts_every_break_on_a_node_with_even_pieces():
+    from flexmotion.arm.direct import grid
+    t = grid(0.0, 2.5, 0.0047, (0.5, 1.5, 3.0))
+    assert t[0] == 0.0 and t[-1] == 2.5 and np.diff(t).max() <= 0.0047 + 1e-15
+    for b in (0.5, 1.5):
+        assert np.min(np.abs(t - b)) < 1e-15
+    pieces = [np.diff(t[(t >= a - 1e-12) & (t <= b + 1e-12)]) for a, b in ((0, 0.5), (0.5, 1.5), (1.5, 2.5))]
+    assert all(np.ptp(h) < 1e-12 for h in pieces)

@@ -80,6 +80,18 @@ def test_precise_weights_beat_the_rigid_torques_twentyfold(tmp_path, capsys):
     assert opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
 
 
+def test_a_polyline_through_a_via_point_is_followed(tmp_path, capsys):
+    """Stopping at the corner: the corner is a break of the grid, and the simulated tip under
+    the torques follows the predicted one as on a line."""
+    cfg = config(tmp_path, example=PRECISE, set={"move.duration": "1.0", "move.dt": "0.001"},
+                 add={"move": 'shape = "polyline"\nvia = [[0.95, 0.55]]'})
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures"], capsys)
+    assert rc == 0, err
+    s = strict_json((tmp_path / "o" / "summary.json").read_text())
+    opt, rigid = s["verification"]["optimised"]["open_loop"], s["verification"]["non_optimised"]["open_loop"]
+    assert opt["tip_error_max_m"] < 1.5 * s["tip_error_max_m"] + 1e-6 and opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
+
+
 def test_unconverged_exits_3_and_marks_the_outputs(tmp_path, capsys):
     cfg = config(tmp_path, append="direct = { max_iter = 1 }\n")
     rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-verify"], capsys)

@@ -34,6 +34,18 @@ from scipy.linalg import lapack
 from .ocp import ArmOCP, OCPSolution, interpolate
 
 
+def grid(t_start: float, t_end: float, step: float, breaks=()) -> np.ndarray:
+    """Nodes from t_start to t_end with every break (the start and end of the motion, a
+    polyline's corners: where the path's jerk jumps) a node, each piece divided evenly into
+    intervals of at most ``step`` [s]. A jump inside an interval would cost the collocation
+    its fourth order: with the motion's start inside an interval the open-loop tip error of
+    examples/arm_precise.toml grew from 1.7 to 7.7 µm."""
+    cuts = np.unique(np.concatenate([[t_start, t_end], [b for b in breaks if t_start < b < t_end]]))
+    pieces = [np.linspace(a, b, max(1, int(np.ceil((b - a) / step - 1e-9))) + 1)[:-1]
+              for a, b in zip(cuts[:-1], cuts[1:])]
+    return np.append(np.concatenate(pieces), t_end)
+
+
 def point_function(ocp: ArmOCP) -> ca.Function:
     """(x, u, p) → f, ∂f/∂x, ∂f/∂u, r, ∂r/∂x, ∂r/∂u at one instant (½|r|² = L of (3.7))."""
     s = ocp.sym
@@ -57,11 +69,12 @@ class DirectSolver:
     def __init__(self, ocp: ArmOCP, step: float = 5e-3, compiled: bool = False):
         t0 = time.perf_counter()
         self.ocp = ocp
-        T = ocp.t_end - ocp.t_start
-        self.K = K = max(1, int(np.ceil(T / step - 1e-9)))
-        self.h = T / K
-        self.t = ocp.t_start + self.h * np.arange(K + 1)
-        p = ocp.reference(ocp.t_start + 0.5 * self.h * np.arange(2 * K + 1))
+        self.t = grid(ocp.t_start, ocp.t_end, step, getattr(ocp.path, "breaks", ()))
+        self.K = K = len(self.t) - 1
+        self.h = np.diff(self.t)                                 # (K,) interval lengths [s]
+        half = np.empty(2 * K + 1)
+        half[::2], half[1::2] = self.t, self.t[:-1] + self.h / 2
+        p = ocp.reference(half)
         self.p_nodes, self.p_mid = p[::2], p[1::2]
         fn = point_function(ocp)
         s = ocp.sym
@@ -81,9 +94,12 @@ class DirectSolver:
         self.nb = nb = nx + nu                 # z = [X_0, U_0, X_1, U_1, ..., X_K, U_K]
         self.nz, self.nc = nb * (K + 1), nx * (K + 2)
         self._kkt_pattern()
-        wn = np.full(K + 1, self.h / 3)
-        wn[[0, -1]] = self.h / 6
-        self._wn, self._wm = np.sqrt(wn), np.sqrt(2 * self.h / 3)       # Simpson: h/6 (L_k + 4L_m + L_k+1)
+        wn = np.zeros(K + 1)                                            # Simpson: h/6 (L_k + 4L_m + L_k+1)
+        wn[:-1] += self.h / 6
+        wn[1:] += self.h / 6
+        self._wn, self._wm = np.sqrt(wn), np.sqrt(2 * self.h / 3)[:, None]
+        self._hk = self.h[:, None]                                      # for (K, nx) arrays
+        self._hkk = self.h[:, None, None]                               # for (K, nx, ·) arrays
         self.verbose = False
         self.build_time_s = time.perf_counter() - t0
 
@@ -152,11 +168,11 @@ class DirectSolver:
         return Z[:, :self.ocp.nx], Z[:, self.ocp.nx:]
 
     def _midpoints(self, X, U, F):
-        h = self.h
+        h = self._hk
         return 0.5 * (X[:-1] + X[1:]) + h / 8 * (F[:-1] - F[1:]), 0.5 * (U[:-1] + U[1:])
 
     def _defects(self, X, U, F, Fm):
-        c = X[1:] - X[:-1] - self.h / 6 * (F[:-1] + 4 * Fm + F[1:])
+        c = X[1:] - X[:-1] - self._hk / 6 * (F[:-1] + 4 * Fm + F[1:])
         return np.concatenate([X[0] - self.ocp.x_start, c.ravel(), X[-1] - self.ocp.x_end])
 
     def _value(self, z):
@@ -171,7 +187,7 @@ class DirectSolver:
 
     def _linearise(self, z):
         """Cost, gradient, Gauss–Newton Hessian, constraints and their Jacobian at z."""
-        K, nx, nu, h = self.K, self.ocp.nx, self.ocp.nu, self.h
+        K, nx, nu, h = self.K, self.ocp.nx, self.ocp.nu, self._hkk
         X, U = self._split(z)
         F, A, B, R, Rx, Ru = self._unpack(self._node(X, U, self.p_nodes), K + 1)
         Xm, Um = self._midpoints(X, U, F)
@@ -193,7 +209,7 @@ class DirectSolver:
         wn = self._wn[:, None, None]
         Jn = np.concatenate([Rx, Ru], axis=2) * wn                       # (K+1, nr, nb)
         rn = R * self._wn[:, None]
-        Jm = (Rxm @ dxm + Rum @ dum) * self._wm                          # (K, nr, 2nb)
+        Jm = (Rxm @ dxm + Rum @ dum) * self._wm[:, :, None]              # (K, nr, 2nb)
         rm = Rm * self._wm
         grad = np.zeros(self.nz)
         grad += np.einsum("krv,kr->kv", Jn, rn).ravel()
@@ -284,7 +300,7 @@ class DirectSolver:
         return OCPSolution("direct", status, status == "converged", iterations, cost, float(residual),
                            "max(scaled constraint violation, scaled KKT stationarity)", self.t, X, U,
                            solve_time_s=solve_s, build_time_s=self.build_time_s,
-                           info={"intervals": self.K, "step_s": self.h, "compiled": self.compiled,
+                           info={"intervals": self.K, "step_s": float(self.h.max()), "compiled": self.compiled,
                                  "reused_build": self.reused_build, "z": z})
 
     def dense(self, sol: OCPSolution, t):

@@ -20,7 +20,7 @@ from .trajectory import rigid_joint_trajectory, rigid_torques
 METHODS = ("direct", "shooting")
 MAX_DIRECT_STEP = 0.01      # s
 DEFLECTION_LIMIT = 0.05     # of the link length: a warning beyond it (docs/arm_model.md)
-STEP_RESOLUTION = 1.0       # h·ω_max of the stiffest kept mode (1.5 let the open-loop tip drift by 12 µm)
+STEP_RESOLUTION = 1.5       # h·ω_max of the stiffest kept mode (with the motion's breaks on nodes)
 
 
 def build_problem(cfg, model: ArmModel) -> ArmOCP:
@@ -41,7 +41,9 @@ def stiffest_mode_rad_s(ocp: ArmOCP) -> float:
 
 
 def default_direct_step(ocp: ArmOCP) -> float:
-    """Collocation interval: h·ω_max ≤ 1 and at most 10 ms [s]."""
+    """Collocation interval: h·ω_max ≤ 1.5 and at most 10 ms [s]. With the breaks of the path on
+    nodes (direct.grid) the open-loop simulation of the torques follows the prediction of
+    examples/arm_precise.toml to 0.02 µm at 10 ms (h·ω = 2), 5 ms or 7.4 ms alike."""
     return min(MAX_DIRECT_STEP, STEP_RESOLUTION / stiffest_mode_rad_s(ocp))
 
 

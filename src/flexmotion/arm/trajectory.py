@@ -87,6 +87,11 @@ class StraightPath:
     def tf(self) -> float:
         return self.t0 + self.duration
 
+    @property
+    def breaks(self) -> tuple:
+        """Times where the path's jerk jumps [s]."""
+        return (self.t0, self.tf)
+
     def __call__(self, t):
         return straight_line(np.atleast_1d(t), self.start, self.end, self.t0, self.duration)
 
@@ -102,18 +107,22 @@ class PolylinePath(StraightPath):
         if np.any(lengths <= 0):
             raise ValueError("waypoints: two consecutive points coincide")
         share = np.sqrt(lengths) / np.sqrt(lengths).sum()
-        self.breaks = t0 + duration * np.concatenate([[0.0], np.cumsum(share)])
+        self.segment_times = t0 + duration * np.concatenate([[0.0], np.cumsum(share)])
         super().__init__(self.points[0], self.points[-1], t0, duration)
 
     def __call__(self, t):
         t = np.atleast_1d(np.asarray(t, float))
-        seg = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.points) - 2)
+        seg = np.clip(np.searchsorted(self.segment_times, t, side="right") - 1, 0, len(self.points) - 2)
         pos, vel, acc = np.empty((t.size, 2)), np.empty((t.size, 2)), np.empty((t.size, 2))
         for i in np.unique(seg):
             k = seg == i
-            a, b = self.breaks[i], self.breaks[i + 1]
+            a, b = self.segment_times[i], self.segment_times[i + 1]
             pos[k], vel[k], acc[k] = straight_line(t[k], self.points[i], self.points[i + 1], a, b - a)
         return pos, vel, acc
+
+    @property
+    def breaks(self) -> tuple:
+        return tuple(self.segment_times)
 
 
 class SplinePath(StraightPath):
