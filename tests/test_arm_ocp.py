@@ -102,17 +102,21 @@ def test_boundary_conditions_hold_and_the_joints_rest_at_the_ends(paper):
     assert np.allclose(sol.x[0], ocp.x_start, atol=1e-12) and np.allclose(sol.x[-1], ocp.x_end, atol=1e-12)
 
 
-def _hermite_simpson_nlp(ocp, K):
-    """The same transcription written out independently, symbolically: for IPOPT."""
-    nx, nu = ocp.nx, ocp.nu
-    h = (ocp.t_end - ocp.t_start) / K
-    p = ocp.reference(ocp.t_start + 0.5 * h * np.arange(2 * K + 1))
+def ipopt_hermite_simpson(ocp, t):
+    """The same transcription on the nodes ``t``, written out independently and symbolically,
+    solved by IPOPT with the exact Hessian: (cost, X, U, success). Also the baseline of
+    benchmarks/arm_ocp.py."""
+    nx, nu, K = ocp.nx, ocp.nu, len(t) - 1
+    half = np.empty(2 * K + 1)
+    half[::2], half[1::2] = t, (t[:-1] + t[1:]) / 2
+    p = ocp.reference(half)
     z = ca.MX.sym("z", (nx + nu) * (K + 1))
     Z = ca.reshape(z, nx + nu, K + 1)                # column k = (x_k, u_k)
     X, U = Z[:nx, :], Z[nx:, :]
     f, L = ocp.ode, lambda x, u, pp: 0.5 * ca.sumsqr(ocp.residual(x, u, pp))
     J, g = 0, [X[:, 0] - ocp.x_start, X[:, K] - ocp.x_end]
     for k in range(K):
+        h = t[k + 1] - t[k]
         fa, fb = f(X[:, k], U[:, k], p[2 * k]), f(X[:, k + 1], U[:, k + 1], p[2 * k + 2])
         xm = (X[:, k] + X[:, k + 1]) / 2 + h / 8 * (fa - fb)
         um = (U[:, k] + U[:, k + 1]) / 2
@@ -120,9 +124,8 @@ def _hermite_simpson_nlp(ocp, K):
         J += h / 6 * (L(X[:, k], U[:, k], p[2 * k]) + 4 * L(xm, um, p[2 * k + 1]) + L(X[:, k + 1], U[:, k + 1], p[2 * k + 2]))
     nlp = ca.nlpsol("hs", "ipopt", {"x": z, "f": J, "g": ca.vertcat(*g)},
                     {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12})
-    n = nx + nu
     out = nlp(x0=np.zeros(z.shape[0]), lbg=0, ubg=0)
-    Z = out["x"].full().reshape(K + 1, n)
+    Z = out["x"].full().reshape(K + 1, nx + nu)
     return float(out["f"]), Z[:, :nx], Z[:, nx:], nlp.stats()["success"]
 
 
@@ -130,9 +133,9 @@ def test_gauss_newton_sqp_reaches_ipopts_optimum_of_the_same_transcription():
     """IPOPT (exact Hessian, interior point) on an independent symbolic writing of the
     Hermite–Simpson NLP: same cost and trajectories."""
     ocp = paper_problem()
-    solver = DirectSolver(ocp, 0.05, compiled=False)
+    solver = DirectSolver(ocp, 0.047, compiled=False)      # uneven pieces: 0.5 s, 1 s, 1 s
     sol = solver.solve()
-    J, X, U, ok = _hermite_simpson_nlp(ocp, solver.K)
+    J, X, U, ok = ipopt_hermite_simpson(ocp, solver.t)
     assert ok and sol.converged
     assert sol.cost == pytest.approx(J, rel=1e-9)
     assert np.abs(sol.x - X).max() < 1e-7 * np.abs(X).max()
