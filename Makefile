@@ -18,12 +18,15 @@ demo: $(STAMP)
 	mkdir -p out/arm_paper
 	$(BIN)/flexmotion arm rigid-torques examples/arm_paper.toml --out out/arm_paper/torques.csv
 	$(BIN)/flexmotion arm simulate examples/arm_paper.toml --torques out/arm_paper/torques.csv --out out/arm_paper
+	$(BIN)/flexmotion arm solve examples/arm_paper.toml --out out/arm_paper/solve
+	$(BIN)/flexmotion arm solve examples/arm_precise.toml --out out/arm_precise/solve
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gantry.py
+	$(BIN)/python benchmarks/arm_ocp.py
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info

@@ -159,10 +159,14 @@ def solution_figures(opt: dict, rigid: dict, sims: dict | None = None, title: st
 
     # Fig. 8: the deviation from the path, magnified so that the largest one is visible
     span = float(np.linalg.norm(np.ptp(o["desired"], axis=0)))
-    k = magnification(max(float(np.max(np.linalg.norm(c[3] - c[5], axis=1))) for c in cases), span)
+    # the motion only: the open-loop drift after it is in Figs. 11-12
+    moving = [(c[2] >= marks[0]) & (c[2] <= marks[1]) for c in cases]
+    k = magnification(max(float(np.max(np.linalg.norm(c[3][m] - c[5][m], axis=1), initial=0.0))
+                          for c, m in zip(cases, moving)), span)
     scaled = f", deviation ×{k:g}" if k > 1 else ""
     path = [(o["desired"][:, 0], o["desired"][:, 1], "desired path", _DES)]
-    path += [(*(d + k * (tip - d)).T, label + scaled, style) for label, style, _, tip, _, d, _ in cases]
+    path += [(*(d[m] + k * (tip[m] - d[m])).T, label + scaled, style)
+             for (label, style, _, tip, _, d, _), m in zip(cases, moving)]
     figs["fig08_tip_path"] = _figure(8, "Tracking of the straight path", panels=[("tip y [m]", path)],
                                      xlabel="tip x [m]", **common)
     # no equal aspect: across the path the axis stretches so that the deviations show
