@@ -92,6 +92,32 @@ def test_a_polyline_through_a_via_point_is_followed(tmp_path, capsys):
     assert opt["tip_error_max_m"] < 1.5 * s["tip_error_max_m"] + 1e-6 and opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
 
 
+def test_shooting_reaches_the_direct_optimum(tmp_path, capsys, solved):
+    """The paper's method through the same command: same cost as direct to the two methods'
+    discretisation errors (docs/arm_shooting.md), same predicted tip error."""
+    cfg = config(tmp_path)
+    rc, out, err = run(["arm", "solve", cfg, "--method", "shooting", "--out", tmp_path / "o", "--no-figures",
+                        "--no-verify"], capsys)
+    assert rc == 0, err
+    s = strict_json((tmp_path / "o" / "summary.json").read_text())
+    d = strict_json((solved[1] / "summary.json").read_text())
+    assert s["method"] == "shooting" and s["converged"] is True and s["iterations"] >= 1
+    assert s["cost"] == pytest.approx(d["cost"], rel=1e-4)
+    assert s["tip_error_max_m"] == pytest.approx(d["tip_error_max_m"], rel=1e-3)
+
+
+def test_the_papers_two_leg_shooting_fails_plainly(tmp_path, capsys):
+    """Midpoint matching from a zero costate on the example's horizon overflows
+    (docs/arm_shooting.md): exit 3, the status says so, the outputs are marked."""
+    cfg = edit_toml(EXAMPLE, tmp_path, set={"links.0.elements": "4", "links.1.elements": "4"},
+                    append="shooting = { legs = 2, continuation = false }\n")
+    rc, out, err = run(["arm", "solve", cfg, "--method", "shooting", "--out", tmp_path / "o", "--no-figures",
+                        "--no-verify"], capsys)
+    assert rc == 3 and "Traceback" not in err and len(err.splitlines()) == 1
+    s = strict_json((tmp_path / "o" / "summary.json").read_text())
+    assert s["converged"] is False and s["status"] != "converged"
+
+
 def test_unconverged_exits_3_and_marks_the_outputs(tmp_path, capsys):
     cfg = config(tmp_path, append="direct = { max_iter = 1 }\n")
     rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-verify"], capsys)

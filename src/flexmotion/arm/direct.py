@@ -269,7 +269,10 @@ class DirectSolver:
                 break
             sol = self._band_solve(factors, rhs)
             for _ in range(2):                  # iterative refinement: stiff links scale the KKT badly
-                sol += self._band_solve(factors, rhs - KKT @ sol)
+                res = rhs - KKT @ sol
+                if np.abs(res).max() <= 1e-13 * np.abs(rhs).max():
+                    break
+                sol += self._band_solve(factors, res)
             sol = sol[self._kkt_place]
             dz, nu_mult = sol[:self.nz], sol[self.nz:]
             # backtracking on the l1 merit ½|R|² + μ|c|₁

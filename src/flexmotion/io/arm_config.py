@@ -130,9 +130,9 @@ class DirectConfig(Strict):
 class ShootingConfig(Strict):
     step: Positive | None = Field(None, description="RK4 step [s]; default from the Hamiltonian's eigenvalues")
     legs: Annotated[int, Field(ge=2)] | None = Field(None, description="2 = the paper's midpoint matching")
-    continuation: bool = True
-    tol: Positive = 1e-8
-    max_iter: Annotated[int, Field(ge=1)] = 50
+    continuation: bool = Field(True, description="climb the tracking weights if the problem as posed fails")
+    tol: Positive = 1e-9
+    max_iter: Annotated[int, Field(ge=1)] = 30
 
 
 class VerifyConfig(Strict):
