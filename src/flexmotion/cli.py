@@ -72,8 +72,12 @@ def design(file, out_dir, quiet):
         raise InputError(f"--out: {out_dir!r} exists and is not a folder")
     cfg, g, req = _load(file)
     progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
-    study = run_design(g, req, cfg.analysis.design_beta, cfg.analysis.n_modes,
-                       cfg.analysis.fe_elements, progress)
+    settling = None
+    if req.settling_time_limit is not None:
+        from .gantry.sweep import SettlingCriterion
+        settling = SettlingCriterion(_dynamic_setup(cfg, file, "requirements.settling_time_limit"))
+    study = _run_dynamics(file, run_design, g, req, cfg.analysis.design_beta, cfg.analysis.n_modes,
+                          cfg.analysis.fe_elements, progress, settling)
     ref = cfg.reference.model_dump() if cfg.reference else None
     data = study_to_dict(study, cfg.model_dump(), ref)
     write_design_outputs(study, data, out, cfg, progress)
@@ -158,6 +162,93 @@ def error(file, beta, positions, as_json):
                    f"{worst_fe[i] * 1e6:<8.3f}  {rot[i] * 1e6:.3f}")
     verdict = "meets" if max_err <= req.head_error_limit else "EXCEEDS"
     click.echo(f"max |e_F| over the travel = {max_err * 1e6:.3f} um: {verdict} the {req.head_error_limit * 1e6:g} um limit")
+
+
+def _dynamic_setup(cfg, path: str, purpose: str):
+    try:
+        return cfg.dynamic_setup(purpose)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    except ValueError as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+def _run_dynamics(path: str, fun, *args):
+    """Call a simulation, mapping its failures: an unstable loop or a self-locking carriage is
+    a solver failure (exit 1), a friction law too steep for the sample time is bad input."""
+    from .gantry.dynamics import DynamicsError, FrictionStepError
+    try:
+        return fun(*args)
+    except FrictionStepError as exc:
+        raise InputError(f"{path}: {exc.key}: {exc}") from None
+    except DynamicsError as exc:
+        raise SolverError(f"simulation: {exc}") from None
+
+
+def _out_folder(out_dir: str) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    return out
+
+
+@gantry.command("simulate")
+@click.argument("file")
+@click.option("--out", "out_dir", required=True, help="folder for timeseries.csv, summary.json and figures")
+@click.option("--beta", "beta", default=None, help="stiffness ratio (default: [dynamics] beta of the file)")
+@click.option("--quiet", is_flag=True, help="no progress messages")
+def gantry_simulate(file, out_dir, beta, quiet):
+    """Simulate the file's [move] in time: head error, joint moments, driving forces, settling."""
+    from .gantry.dynamics import simulate as run
+    from .io.gantry_dynamics_output import simulation_text, write_simulation_outputs
+
+    out = _out_folder(out_dir)
+    cfg, _, _ = _load(file)
+    setup = _dynamic_setup(cfg, file, "gantry simulate")
+    if beta is not None:
+        b = _beta(beta)
+    elif cfg.dynamics.beta is not None:
+        b = cfg.dynamics.beta
+    else:
+        raise InputError("--beta: required (or give beta in the file's [dynamics] table)")
+    step = 1
+    if cfg.dynamics.output_step is not None:
+        step = max(1, int(round(cfg.dynamics.output_step * setup.servo.sample_rate_hz)))
+    progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
+    if progress:
+        progress(f"simulating {setup.t_stop:.3g} s at beta = {b:.4g}")
+    res = _run_dynamics(file, run, setup, b)
+    write_simulation_outputs(res, cfg, out, step, progress)
+    click.echo(simulation_text(res))
+    click.echo(f"wrote {out / 'timeseries.csv'}, summary.json and figures")
+
+
+@gantry.command("sweep")
+@click.argument("file")
+@click.option("--beta", "beta_range", required=True, help="LO:HI:N: N values of beta (geometric if LO > 0)")
+@click.option("--out", "out_dir", required=True, help="folder for sweep.csv, sweep.json and sweep.png")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def gantry_sweep(file, beta_range, out_dir, quiet):
+    """The simulated move over a range of beta: settling time, peak head error, joint moment, force difference."""
+    from .gantry.sweep import beta_sweep, parse_beta_range
+    from .io.gantry_dynamics_output import sweep_text, write_sweep_outputs
+
+    out = _out_folder(out_dir)
+    try:
+        betas = parse_beta_range(beta_range)
+    except ValueError as exc:
+        raise InputError(f"--beta: {exc}") from None
+    cfg, _, req = _load(file)
+    setup = _dynamic_setup(cfg, file, "gantry sweep")
+    if quiet:
+        sweep = _run_dynamics(file, beta_sweep, setup, betas)
+    else:
+        with click.progressbar(length=len(betas), label="beta sweep", file=sys.stderr,
+                               item_show_func=lambda b: None if b is None else f"beta = {b:.4g}") as bar:
+            sweep = _run_dynamics(file, beta_sweep, setup, betas, lambda i, b: bar.update(1, b))
+    write_sweep_outputs(sweep, cfg, out, req.settling_time_limit)
+    click.echo(sweep_text(sweep))
+    click.echo(f"wrote {out / 'sweep.csv'}, sweep.json and sweep.png ({len(betas)} moves in {sweep.wall_time_s:.2f} s)")
 
 
 @cli.group()

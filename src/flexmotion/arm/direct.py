@@ -232,7 +232,7 @@ class DirectSolver:
         return f, jac(fx, nx), jac(fu, nx), r, jac(rx, nr), jac(ru, nr)
 
     # -- solve ------------------------------------------------------------------------------------
-    def solve(self, guess: np.ndarray | None = None, tol: float = 1e-8, max_iter: int = 50) -> OCPSolution:
+    def solve(self, guess: np.ndarray | None = None, tol: float = 1e-7, max_iter: int = 50) -> OCPSolution:
         """Gauss–Newton SQP from ``guess`` (z; default the rigid-IK trajectory: Δq_r = q_e = 0,
         u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and either the stationarity
         |∇J + Cᵀν|∞ ≤ tol·(1 + max(|∇J|∞, |Cᵀν|∞)) or the last step was below 1e-10·(1 + |z|∞)

@@ -18,9 +18,9 @@ from .ocp import ArmOCP, OCPSolution, interpolate
 from .trajectory import rigid_joint_trajectory, rigid_torques
 
 METHODS = ("direct", "shooting")
-MAX_DIRECT_STEP = 0.01      # s
+MAX_DIRECT_STEP = 0.02      # s
 DEFLECTION_LIMIT = 0.05     # of the link length: a warning beyond it (docs/arm_model.md)
-STEP_RESOLUTION = 1.5       # h·ω_max of the stiffest kept mode (with the motion's breaks on nodes)
+STEP_RESOLUTION = 2.0       # h·ω_max of the stiffest kept mode (with the path's breaks on nodes)
 
 
 def build_problem(cfg, model: ArmModel) -> ArmOCP:
@@ -41,9 +41,10 @@ def stiffest_mode_rad_s(ocp: ArmOCP) -> float:
 
 
 def default_direct_step(ocp: ArmOCP) -> float:
-    """Collocation interval: h·ω_max ≤ 1.5 and at most 10 ms [s]. With the breaks of the path on
-    nodes (direct.grid) the open-loop simulation of the torques follows the prediction of
-    examples/arm_precise.toml to 0.02 µm at 10 ms (h·ω = 2), 5 ms or 7.4 ms alike."""
+    """Collocation interval: h·ω_max ≤ 2 and at most 20 ms [s]. Hermite–Simpson is A-stable, and
+    with the breaks of the path on nodes (direct.grid) the open-loop simulation of the torques
+    follows the prediction of examples/arm_precise.toml to 0.03 µm at h·ω = 2 as at 1 (and the
+    cost moves by 1e-3 relative); for the paper's arm (ω_max = 150 rad/s) h = 13 ms."""
     return min(MAX_DIRECT_STEP, STEP_RESOLUTION / stiffest_mode_rad_s(ocp))
 
 

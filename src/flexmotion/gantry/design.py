@@ -7,6 +7,11 @@ joint torque at the abnormal mismatch (Eqs. (11)–(12) with (16)). Each bound i
 worst head position over the travel, both with the closed forms (:class:`ClosedFormMethod`) and
 with the finite-element model (:class:`FEMethod`), which share one interface so that they run
 side by side on the same gantry.
+
+An optional settling-time requirement (issue 5) gives a fourth bound, ``settling_min``, from
+the simulated move (:mod:`flexmotion.gantry.dynamics`): :func:`settling_bound` finds it once
+and :func:`design_window` adds it to every method's bounds (``extra_bounds``), since the
+simulation does not depend on the closed-form or FE route of the other three.
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ class Requirements:
     acceleration: float
     mismatch_abnormal: float
     torque_limit: float
+    settling_time_limit: float | None = None   # s, optional (the simulated move must settle)
+    settling_band: float = 5e-6                # m, the ±band of the head error for settling
 
 
 def _worst_over_travel(fun, gantry: Gantry, maximize: bool, n_grid: int, vectorized: bool) -> tuple[float, float]:
@@ -223,17 +230,46 @@ class Bound:
 
 
 def _bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: float = 1e-12,
-           above: bool | None = None) -> Bound:
+           above: bool | None = None, bisect: bool = False) -> Bound:
     """The set of β meeting fun(β) >= limit (``above``; default for the bandwidth) or
     fun(β) <= limit (head error, torque), from a grid in t = β/(1+β) ∈ [0, 1] refined by
-    Brent's method at every crossing, so a criterion not monotone in β is still handled."""
+    Brent's method at every crossing, so a criterion not monotone in β is still handled.
+
+    ``bisect``: for a criterion that may jump (a settling time: the last exit from the band
+    moves from one peak to another), refine each crossing by bisection on "meets the
+    requirement" to ``xtol`` in t instead; the residual is then the jump across the crossing
+    when there is one, and is reported, not treated as a failure. fun may return inf."""
     above = name.startswith("bandwidth") if above is None else above
-    g = lambda t: fun(_t_to_beta(t)) - limit
+    cache: dict[float, float] = {}
+
+    def g(t):
+        if t not in cache:
+            cache[t] = fun(_t_to_beta(t)) - limit
+        return cache[t]
+
+    def meets(t):
+        v = g(t)
+        return v >= 0 if above else v <= 0
+
     ts = np.linspace(0.0, 1.0, n_grid)
     gs = np.array([g(t) for t in ts])
     ok = gs >= 0 if above else gs <= 0
     crossings, worst = [], 0.0
     for k in np.nonzero(ok[1:] != ok[:-1])[0]:
+        if bisect:
+            lo, hi = ts[k], ts[k + 1]        # meets(lo) != meets(hi)
+            ok_lo = bool(ok[k])
+            while hi - lo > xtol:
+                mid = 0.5 * (lo + hi)
+                if meets(mid) == ok_lo:
+                    lo = mid
+                else:
+                    hi = mid
+            t = lo if ok_lo else hi          # the admissible side
+            res = abs(g(t))
+            crossings.append(t)
+            worst = max(worst, res if math.isfinite(res) else 0.0)
+            continue
         t, info = brentq(g, ts[k], ts[k + 1], xtol=xtol, rtol=4 * np.finfo(float).eps,
                          full_output=True, disp=False)
         res = abs(g(t))
@@ -255,6 +291,19 @@ def _intersect(a: list[Interval], b: list[Interval]) -> list[Interval]:
             if lo <= hi:
                 out.append((lo, hi))
     return sorted(out)
+
+
+def settling_bound(settling_time, req: Requirements, n_grid: int = 17, xtol: float = 1e-5) -> Bound:
+    """The settling-time bound: the β for which the simulated move settles into ±settling_band
+    within settling_time_limit. ``settling_time(β)`` [s] returns inf when the move does not
+    settle. Found on a grid of ``n_grid`` points in t = β/(1+β) and refined by bisection to
+    ``xtol`` in t (a settling time can jump with β, see :func:`_bound`)."""
+    if req.settling_time_limit is None:
+        raise ValueError("the requirements have no settling_time_limit")
+    return _bound("settling_min", "lower",
+                  f"settling into +-{req.settling_band * 1e6:g} um within {req.settling_time_limit * 1e3:g} ms "
+                  "after the move (simulated)", "s", settling_time, req.settling_time_limit,
+                  n_grid=n_grid, xtol=xtol, above=False, bisect=True)
 
 
 def beta_bounds(method, req: Requirements) -> dict[str, Bound]:
@@ -301,10 +350,14 @@ def _set_by(bounds: dict[str, Bound], value: float, end: int) -> str | None:
     return next((name for name, b in bounds.items() if any(iv[end] == value for iv in b.intervals)), None)
 
 
-def design_window(method, req: Requirements) -> DesignWindow:
-    """Fig. 10 with one method: the admissible sets of the three requirements and their
-    intersection, or the conflicts and what would widen the window."""
+def design_window(method, req: Requirements, extra_bounds: dict[str, Bound] | None = None,
+                  settling_time=None) -> DesignWindow:
+    """Fig. 10 with one method: the admissible sets of the three requirements (and of any
+    ``extra_bounds``, such as :func:`settling_bound`) and their intersection, or the conflicts
+    and what would widen the window. ``settling_time(β)`` [s], if given, is used for advice on
+    a settling bound that conflicts."""
     bounds = beta_bounds(method, req)
+    bounds.update(extra_bounds or {})
     notes = [f"{b.name} is not monotone in beta: admissible for beta in "
              + ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in b.intervals)
              for b in bounds.values() if not b.monotone]
@@ -328,6 +381,12 @@ def design_window(method, req: Requirements) -> DesignWindow:
     if not lowers["head_error_min"].attainable:
         advice.append("improve synchronisation, lower the acceleration, or stiffen the beam: the head "
                       f"error is at least {min(lowers['head_error_min'].at_beta_0, lowers['head_error_min'].at_beta_inf) * 1e6:.4g} um")
+    if "settling_min" in lowers and not lowers["settling_min"].attainable:
+        b = lowers["settling_min"]
+        best = min(b.at_beta_0, b.at_beta_inf)
+        advice.append("retune the servo, soften the move's jerk, or stiffen the beam: the simulated move "
+                      + (f"settles in {best * 1e3:.4g} ms at best (beta = 0 or inf)" if math.isfinite(best)
+                         else "does not settle at beta = 0 or inf"))
     if conflicts:
         return DesignWindow(method.name, bounds, None, None, None, conflicts, advice, notes=notes)
     hi = upper.value
@@ -346,6 +405,11 @@ def design_window(method, req: Requirements) -> DesignWindow:
                               f"{_round_safe((req.torque_limit - inertial) / per_metre * 1e6, up=False):g} um")
             if name == "bandwidth_min":
                 advice.append(f"or accept a bandwidth of {method.fundamental_hz(hi):.4g} Hz (at beta = {hi:.4g})")
+            elif name == "settling_min":
+                if settling_time is not None:
+                    ts = settling_time(hi)
+                    advice.append(f"or accept a settling time of {ts * 1e3:.4g} ms (at beta = {hi:.4g})"
+                                  if math.isfinite(ts) else f"(at beta = {hi:.4g} the move does not settle)")
             else:
                 advice.append(f"or accept a head error of {method.head_error(hi, req) * 1e6:.4g} um "
                               f"(at beta = {hi:.4g})")

@@ -14,8 +14,8 @@ from ..beam.dynamic_stiffness import exact_frequencies
 from . import closed_form as cf
 from . import fe
 from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
-from .design import (ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements,
-                     _bound, _worst_over_travel, clamped_with_head, design_window)
+from .design import (Bound, ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements,
+                     _bound, _worst_over_travel, clamped_with_head, design_window, settling_bound)
 from .system import Gantry
 
 
@@ -55,6 +55,7 @@ class DesignPoint:
     joint_torque_fe: float
     rotation_per_mismatch_max: float       # rad/m: worst |θ|/|δ_y| over the travel (Fig. 6)
     driving: dict | None = None
+    settling: dict | None = None           # the simulated move at β (only with a settling requirement)
 
 
 @dataclass
@@ -68,6 +69,7 @@ class DesignStudy:
     midspan_head_error_min: float | None = None   # head-error bound with the head held at mid-travel
     timings_s: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    settling_bound: Bound | None = None            # the settling-time bound (simulated), if required
 
 
 def _driving_summary(g: Gantry, beta: float, req: Requirements, n: int = 41) -> tuple[dict, list[str]]:
@@ -158,25 +160,44 @@ def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
 
 
 def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n_modes: int = 3,
-               fe_elements: int = fe.MODAL_ELEMENTS, progress=None) -> DesignStudy:
-    """Fig. 10 with every method, then the design evaluated at the chosen β."""
+               fe_elements: int = fe.MODAL_ELEMENTS, progress=None, settling_time=None) -> DesignStudy:
+    """Fig. 10 with every method, then the design evaluated at the chosen β.
+
+    With a settling-time requirement, ``settling_time`` (β → settling time [s], inf when the
+    move does not settle; :class:`flexmotion.gantry.sweep.SettlingCriterion`) gives the
+    settling bound, found once and added to every method's window."""
     windows, timings = {}, {}
+    extra = {}
+    sb = None
+    if req.settling_time_limit is not None:
+        if settling_time is None:
+            raise ValueError("a settling_time_limit needs the simulated move (settling_time)")
+        if progress:
+            progress("bounds: settling time (simulated moves)")
+        t0 = time.perf_counter()
+        sb = settling_bound(settling_time, req)
+        extra["settling_min"] = sb
+        timings["settling"] = time.perf_counter() - t0
     for name, cls in METHODS.items():
         if progress:
             progress(f"bounds: {name}")
         t0 = time.perf_counter()
         method = cls(g, modal_elements=fe_elements) if cls is FEMethod else cls(g)
-        windows[name] = design_window(method, req)
+        windows[name] = design_window(method, req, extra, settling_time)
         timings[name] = time.perf_counter() - t0
     beta = choose_beta(windows, design_beta)
     if progress:
         progress(f"evaluating the design at beta = {beta:.4g}")
     t0 = time.perf_counter()
     point, notes = evaluate(g, beta, req, n_modes, fe_elements)
+    if sb is not None:
+        ts = settling_time(beta)
+        point.settling = {"settling_time_s": ts if math.isfinite(ts) else None, "settled": math.isfinite(ts),
+                          "limit_s": req.settling_time_limit, "band_m": req.settling_band}
     timings["evaluate"] = time.perf_counter() - t0
     bare = float(cf.natural_frequency(np.inf, g.EI, g.beam.mass_per_length, g.length, 1))
     return DesignStudy(g, req, windows, ClosedFormMethod(g).clamped_fundamental_hz, bare, point,
-                       midspan_head_error_bound(g, req), timings, notes)
+                       midspan_head_error_bound(g, req), timings, notes, sb)
 
 
 def midspan_head_error_bound(g: Gantry, req: Requirements) -> float | None:

@@ -123,7 +123,7 @@ class TolerancesConfig(Strict):
 class DirectConfig(Strict):
     step: Positive | None = Field(None, description="largest collocation interval [s]; default from the dynamics")
     compiled: bool = True
-    tol: Positive = 1e-8
+    tol: Positive = Field(1e-7, description="relative KKT stationarity (DirectSolver.solve)")
     max_iter: Annotated[int, Field(ge=1)] = 50
 
 
