@@ -142,6 +142,7 @@ BAD = [
     (dict(add={"ocp": "direct = { step = -0.01 }"}), "ocp.direct.step", "greater than 0"),
     (dict(add={"ocp": "shooting = { legs = 1 }"}), "ocp.shooting.legs", "greater than or equal to 2"),
     (dict(set={"move.end": "[2.0, 0.8]"}), "move", "out of reach"),
+    (dict(set={"move.start": "[-0.3, 0.3]", "move.end": "[0.3, -0.3]"}), "move", "singular"),  # through the base
     (dict(remove=["move"]), "move", "required"),
     (dict(remove=["ocp"]), "ocp", "required"),
 ]
