@@ -75,6 +75,7 @@ def test_precise_weights_beat_the_rigid_torques_twentyfold(tmp_path, capsys):
     cfg = config(tmp_path, example=PRECISE, set={"move.duration": "1.0"})   # the example's move
     rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures"], capsys)
     assert rc == 0, err
+    assert "solving" in err and "verifying" in err                       # progress, without --quiet
     v = strict_json((tmp_path / "o" / "summary.json").read_text())["verification"]
     opt, rigid = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
     assert opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
@@ -112,7 +113,7 @@ def test_the_papers_two_leg_shooting_fails_plainly(tmp_path, capsys):
     cfg = edit_toml(EXAMPLE, tmp_path, set={"links.0.elements": "4", "links.1.elements": "4"},
                     append="shooting = { legs = 2, continuation = false }\n")
     rc, out, err = run(["arm", "solve", cfg, "--method", "shooting", "--out", tmp_path / "o", "--no-figures",
-                        "--no-verify"], capsys)
+                        "--no-verify", "--quiet"], capsys)
     assert rc == 3 and "Traceback" not in err and len(err.splitlines()) == 1
     s = strict_json((tmp_path / "o" / "summary.json").read_text())
     assert s["converged"] is False and s["status"] != "converged"
@@ -120,7 +121,7 @@ def test_the_papers_two_leg_shooting_fails_plainly(tmp_path, capsys):
 
 def test_unconverged_exits_3_and_marks_the_outputs(tmp_path, capsys):
     cfg = config(tmp_path, append="direct = { max_iter = 1 }\n")
-    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-verify"], capsys)
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-verify", "--quiet"], capsys)
     assert rc == 3 and "Traceback" not in err
     assert len(err.splitlines()) == 1 and "not converged" in err and "residual" in err
     summary = strict_json((tmp_path / "o" / "summary.json").read_text())

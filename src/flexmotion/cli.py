@@ -376,7 +376,8 @@ class Unconverged(Exception):
 @click.option("--out", "out_dir", required=True, help="folder for trajectory.csv, summary.json and the figures")
 @click.option("--no-verify", is_flag=True, help="skip the forward simulations that check the torques")
 @click.option("--no-figures", is_flag=True, help="write no figures")
-def solve(file, method, out_dir, no_verify, no_figures):
+@click.option("--quiet", is_flag=True, help="no progress messages")
+def solve(file, method, out_dir, no_verify, no_figures, quiet):
     """Optimal joint trajectories and feed-forward torques for the file's [move] (Kim & Lee Sec. 3)."""
     from .arm.simulate import SimulationError
     from .arm.solve import solve as run
@@ -390,7 +391,8 @@ def solve(file, method, out_dir, no_verify, no_figures):
     if cfg.move is None or cfg.ocp is None:
         raise InputError(f"{file}: {'move' if cfg.move is None else 'ocp'}: required for arm solve")
     try:
-        res = run(cfg, model, method, verify=not no_verify)
+        res = run(cfg, model, method, verify=not no_verify,
+                  progress=None if quiet else (lambda message: click.echo(message, err=True)))
     except ReachError as exc:
         raise InputError(f"{file}: move: {exc}") from None
     except SimulationError as exc:

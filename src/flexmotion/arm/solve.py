@@ -157,28 +157,33 @@ def run_solver(solver, method: str, options) -> OCPSolution:
     return solver.solve(tol=options.tol, max_iter=options.max_iter, continuation=options.continuation)
 
 
-def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True) -> SolveResult:
-    """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method."""
+def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, progress=None) -> SolveResult:
+    """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method;
+    ``progress(message)`` is told what each stage is doing."""
     method = method or cfg.ocp.method
     options = getattr(cfg.ocp, method)
+    say = progress or (lambda message: None)
+    mv = cfg.move
+    t = np.arange(0.0, mv.t_end + 0.5 * mv.dt, mv.dt)            # the output grid
+    t[-1] = min(t[-1], mv.t_end)
     t_start = time.perf_counter()
     ocp = build_problem(cfg, model)
+    p = ocp.reference(t)            # the rigid IK on the output grid: an unreachable path fails here
     t_problem = time.perf_counter() - t_start
+    say(f"{method}: building the solver (a C build takes a few seconds the first time)")
     solver = make_solver(ocp, method, options)
+    say(f"{method}: solving")
     sol = run_solver(solver, method, options)
     sol.build_time_s += t_problem
-    mv = cfg.move
-    t = np.arange(0.0, mv.t_end + 0.5 * mv.dt, mv.dt)
-    t[-1] = min(t[-1], mv.t_end)
     x, u = interpolate(ocp, sol, t)
-    H = ocp.evaluate(t, x, u)
+    H = ocp.evaluate(t, x, u, p)
     H.update(n_joints=model.n_joints, t0=mv.t0, tf=mv.t0 + mv.duration)
-    p = ocp.reference(t)
     N = model.n_joints
     q_r, qd_r, qdd_r = p[:, :N], p[:, N:2 * N], p[:, 2 * N:3 * N]
     rigid = {"t": t, "q": q_r, "qd": qd_r, "qdd": qdd_r, "tau": rigid_torques(model, q_r, qd_r, qdd_r)}
     result = SolveResult(ocp, sol, H, rigid, timings={"problem": t_problem})
     if verify:
+        say("verifying: forward simulations of the optimised and the rigid-model torques")
         t0 = time.perf_counter()
         result.verification = verify_solution(cfg, model, result)
         result.timings["verification"] = time.perf_counter() - t0
