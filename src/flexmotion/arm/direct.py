@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import lapack
 
-from .ocp import ArmOCP, OCPSolution, interpolate
+from .ocp import ArmOCP, OCPSolution
 
 
 def grid(t_start: float, t_end: float, step: float, breaks=()) -> np.ndarray:
@@ -248,7 +248,7 @@ class DirectSolver:
             KKT = self._kkt(Hvals, Cvals)
             primal = np.abs(c).max()
             if nu_mult is not None:
-                # stationarity ∇J + Cᵀν: the multiplier rows of KKT·(0, ν) are C ν... use the columns
+                # stationarity ∇J + Cᵀν, Cᵀν being the unknowns' rows of KKT·(0, ν)
                 full = np.zeros(self._kkt_n)
                 full[self._kkt_place[self.nz:]] = nu_mult
                 ctnu = (KKT @ full)[self._kkt_place[:self.nz]]
@@ -305,7 +305,3 @@ class DirectSolver:
                            solve_time_s=solve_s, build_time_s=self.build_time_s,
                            info={"intervals": self.K, "step_s": float(self.h.max()), "compiled": self.compiled,
                                  "reused_build": self.reused_build, "z": z})
-
-    def dense(self, sol: OCPSolution, t):
-        """States and controls at times t (the collocation cubic; see ocp.interpolate)."""
-        return interpolate(self.ocp, sol, t)

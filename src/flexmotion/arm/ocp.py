@@ -22,7 +22,6 @@ solvers (``direct``, ``shooting``) take an ArmOCP and return an ``OCPSolution``.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -121,11 +120,6 @@ class ArmOCP:
         self.residual = ca.Function("residual", [x, u, p], [r], ["x", "u", "p"], ["r"])
         self.outputs = ca.Function("outputs", [x, u, p], [q, qd, ca.vertcat(qrdd, qedd), tau, tip, tipd],
                                    ["x", "u", "p"], ["q", "qd", "qdd", "tau", "tip", "tipd"])
-
-    def key(self) -> str:
-        """A hash of everything the problem's functions depend on (for caches of compiled code)."""
-        text = self.ode.serialize() + self.residual.serialize()
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     # -- time-dependent data ----------------------------------------------------------------------
     def reference(self, t) -> np.ndarray:

@@ -15,7 +15,7 @@ import scipy.linalg
 
 from .model import ArmModel
 from .ocp import ArmOCP, OCPSolution, interpolate
-from .trajectory import rigid_joint_trajectory, rigid_torques
+from .trajectory import rigid_torques
 
 METHODS = ("direct", "shooting")
 MAX_DIRECT_STEP = 0.02      # s
