@@ -296,7 +296,7 @@ class DynamicsConfig(Strict):
     damping_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = Field(
         0.02, description="damping ratio of the beam's first mode (stiffness proportional) [-]")
     joint_translational_stiffness: PositiveOrInf = Field(math.inf, description="joint stiffness in y [N/m] (inf: rigid)")
-    head_grid_step: Positive | None = Field(None, description="grid step of a moving head [m] (default l/100)")
+    head_grid_step: Positive | None = Field(None, description="grid step of a moving head [m] (default l/200)")
     output_step: Positive | None = Field(None, description="CSV output step [s] (default: every sample)")
 
 
@@ -328,12 +328,12 @@ class GantryConfig(Strict):
         if mv is not None:
             lo, hi = self.head.travel
             if mv.head_position is not None and not lo <= mv.head_position <= hi:
-                raise ValueError(f"move.head_position {mv.head_position:g} is outside head.travel [{lo:g}, {hi:g}]")
+                raise ValueError(f"move.head_position: {mv.head_position:g} is outside head.travel [{lo:g}, {hi:g}]")
             if mv.x is not None:
                 for key in ("start", "end"):
                     v = getattr(mv.x, key)
                     if not lo <= v <= hi:
-                        raise ValueError(f"move.x.{key} {v:g} is outside head.travel [{lo:g}, {hi:g}]")
+                        raise ValueError(f"move.x.{key}: {v:g} is outside head.travel [{lo:g}, {hi:g}]")
         return self
 
     def gantry(self) -> Gantry:
