@@ -70,6 +70,7 @@ class DesignStudy:
     timings_s: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     settling_bound: Bound | None = None            # the settling-time bound (simulated), if required
+    settling_samples: dict[float, float] = field(default_factory=dict)   # β → settling time [s] simulated
 
 
 def _driving_summary(g: Gantry, beta: float, req: Requirements, n: int = 41) -> tuple[dict, list[str]]:
@@ -196,8 +197,9 @@ def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n
                           "limit_s": req.settling_time_limit, "band_m": req.settling_band}
     timings["evaluate"] = time.perf_counter() - t0
     bare = float(cf.natural_frequency(np.inf, g.EI, g.beam.mass_per_length, g.length, 1))
+    samples = dict(getattr(settling_time, "cache", {})) if sb is not None else {}
     return DesignStudy(g, req, windows, ClosedFormMethod(g).clamped_fundamental_hz, bare, point,
-                       midspan_head_error_bound(g, req), timings, notes, sb)
+                       midspan_head_error_bound(g, req), timings, notes, sb, samples)
 
 
 def midspan_head_error_bound(g: Gantry, req: Requirements) -> float | None:
