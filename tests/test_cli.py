@@ -253,6 +253,9 @@ def test_design_json_is_strict_with_bounds(design_run):
             assert lo is not None and (hi is None or lo <= hi), (name, win)
     # the example has a window (Park et al.: about 0.87 .. 1.0)
     assert data["feasible_beta"] is not None
+    # without a settling requirement the outputs are those of the paper's procedure alone
+    assert set(data["beta_bounds"]) == set(data["beta_bounds_fe"]) == BOUND_KEYS
+    assert "settling" not in data["design_point"] and "settling_bound" not in data
 
 
 def test_design_static_bounds_closed_form_equal_fe(design_run):

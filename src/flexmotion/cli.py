@@ -75,7 +75,9 @@ def design(file, out_dir, quiet):
     settling = None
     if req.settling_time_limit is not None:
         from .gantry.sweep import SettlingCriterion
+        from .gantry.dynamics import check_friction_step
         settling = SettlingCriterion(_dynamic_setup(cfg, file, "requirements.settling_time_limit"))
+        _run_dynamics(file, check_friction_step, settling.setup, settling.prep)
     study = _run_dynamics(file, run_design, g, req, cfg.analysis.design_beta, cfg.analysis.n_modes,
                           cfg.analysis.fe_elements, progress, settling)
     ref = cfg.reference.model_dump() if cfg.reference else None
@@ -199,7 +201,7 @@ def _out_folder(out_dir: str) -> Path:
 @click.option("--quiet", is_flag=True, help="no progress messages")
 def gantry_simulate(file, out_dir, beta, quiet):
     """Simulate the file's [move] in time: head error, joint moments, driving forces, settling."""
-    from .gantry.dynamics import simulate as run
+    from .gantry.dynamics import check_friction_step, simulate as run
     from .io.gantry_dynamics_output import simulation_text, write_simulation_outputs
 
     out = _out_folder(out_dir)
@@ -215,6 +217,7 @@ def gantry_simulate(file, out_dir, beta, quiet):
     if cfg.dynamics.output_step is not None:
         step = max(1, int(round(cfg.dynamics.output_step * setup.servo.sample_rate_hz)))
     progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
+    _run_dynamics(file, check_friction_step, setup)     # bad input before any output
     if progress:
         progress(f"simulating {setup.t_stop:.3g} s at beta = {b:.4g}")
     res = _run_dynamics(file, run, setup, b)
@@ -240,6 +243,8 @@ def gantry_sweep(file, beta_range, out_dir, quiet):
         raise InputError(f"--beta: {exc}") from None
     cfg, _, req = _load(file)
     setup = _dynamic_setup(cfg, file, "gantry sweep")
+    from .gantry.dynamics import check_friction_step
+    _run_dynamics(file, check_friction_step, setup)
     if quiet:
         sweep = _run_dynamics(file, beta_sweep, setup, betas)
     else:

@@ -9,6 +9,7 @@ from .. import __version__
 from ..gantry.study import DesignStudy
 
 BOUND_KEYS = ("bandwidth_min", "head_error_min", "torque_max")
+SETTLING_KEY = "settling_min"   # the simulated settling-time bound, only with that requirement
 METHOD_TITLES = {
     "closed_form": "closed forms (corrected), Eq. (1) Harris for the bandwidth",
     "exact_ratio": "closed forms, exact frequency ratio of the bare beam for the bandwidth",
@@ -21,20 +22,29 @@ def _val(v):
     return None if v is None or (isinstance(v, float) and math.isinf(v)) else v
 
 
+def bound_keys(study: DesignStudy) -> tuple[str, ...]:
+    """The bounds of this run: the three of Fig. 10, and the settling bound when required."""
+    return BOUND_KEYS + ((SETTLING_KEY,) if study.settling_bound is not None else ())
+
+
 def study_to_dict(study: DesignStudy, config: dict | None = None, reference: dict | None = None) -> dict:
     w = study.windows
     g = study.gantry
+    keys = bound_keys(study)
+    point = asdict(study.point)
+    if point.get("settling") is None:
+        point.pop("settling", None)
     out = {
         "flexmotion_version": __version__,
         "input": config or {},
         "beam": {"length_m": g.length, "EI_Nm2": g.EI, "mass_per_length_kg_m": g.beam.mass_per_length,
                  "clamped_fundamental_bare_hz": study.bare_clamped_fundamental_hz,
                  "clamped_fundamental_with_head_hz": study.clamped_fundamental_hz},
-        "beta_bounds": {k: _val(w["closed_form"].bounds[k].value) for k in BOUND_KEYS},
-        "beta_bounds_fe": {k: _val(w["fe"].bounds[k].value) for k in BOUND_KEYS},
+        "beta_bounds": {k: _val(w["closed_form"].bounds[k].value) for k in keys},
+        "beta_bounds_fe": {k: _val(w["fe"].bounds[k].value) for k in keys},
         # null above means either 'no beta meets it' or 'unbounded': the status says which
-        "beta_bounds_status": {k: w["closed_form"].bounds[k].status for k in BOUND_KEYS},
-        "beta_bounds_fe_status": {k: w["fe"].bounds[k].status for k in BOUND_KEYS},
+        "beta_bounds_status": {k: w["closed_form"].bounds[k].status for k in keys},
+        "beta_bounds_fe_status": {k: w["fe"].bounds[k].status for k in keys},
         "feasible_beta": _window(w["closed_form"]),
         "feasible_beta_fe": _window(w["fe"]),
         "methods": {name: {"description": METHOD_TITLES.get(name, name),
@@ -47,10 +57,16 @@ def study_to_dict(study: DesignStudy, config: dict | None = None, reference: dic
                            "conflicts": win.conflicts, "advice": win.advice}
                     for name, win in w.items()},
         "head_error_min_at_midspan": study.midspan_head_error_min,
-        "design_point": asdict(study.point),
+        "design_point": point,
         "warnings": study.warnings,
         "timings_s": study.timings_s,
     }
+    if study.settling_bound is not None:
+        out["settling_bound"] = {
+            **study.settling_bound.to_dict(),
+            "note": "simulated move (docs/gantry_dynamics.md); the same bound enters every method's window",
+            "samples": [{"beta": _val(b), "settling_time_s": _val(t)} for b, t in sorted(study.settling_samples.items())],
+        }
     if reference:
         out["reference"] = reference
     return out
@@ -72,7 +88,7 @@ def summary_table(study: DesignStudy) -> str:
     """Plain-text table of the bounds with each method and the window."""
     names = list(study.windows)
     rows = [["bound"] + names]
-    for k in BOUND_KEYS:
+    for k in bound_keys(study):
         rows.append([k] + [_fmt_beta(study.windows[n].bounds[k].value) for n in names])
     rows.append(["feasible beta"] + [
         "none" if study.windows[n].feasible is None else
@@ -98,6 +114,10 @@ def summary_table(study: DesignStudy) -> str:
             lines.append(f"conflict ({win.method}): {c}")
         for a in win.advice:
             lines.append(f"  advice ({win.method}): {a}")
+    if p.settling is not None:
+        st = p.settling
+        lines.append("  settling of the simulated move: " + (f"{st['settling_time_s'] * 1e3:.2f} ms" if st["settled"]
+                     else "did not settle") + f" into +-{st['band_m'] * 1e6:g} um (limit {st['limit_s'] * 1e3:g} ms)")
     for wmsg in study.warnings:
         lines.append(f"warning: {wmsg}")
     return "\n".join(lines)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .gantry_output import BOUND_KEYS, METHOD_TITLES
+from .gantry_output import METHOD_TITLES, bound_keys
 from .writers import OutputFolder, dumps
 
 FIGURES = {
@@ -19,6 +19,8 @@ FIGURES = {
     "fig09_driving_force_difference.png": "Fig. 9 - driving-force difference between the axes, Eq. (24).",
     "fig11_head_error.png": "Fig. 11 - worst head position error, corrected Eqs. (2)-(5), with the limit.",
     "design_bounds.png": "The three design criteria against beta with the bounds of each method.",
+    "settling_bound.png": "Settling time of the simulated move against beta (the bound search's samples) "
+                          "with the requirement and the settling bound.",
 }
 
 
@@ -35,6 +37,8 @@ def _figures(study):
     }
     if g.carriage is not None:
         figs["fig09_driving_force_difference.png"] = lambda: gp.driving_force_difference_figure(g, req)
+    if study.settling_bound is not None:
+        figs["settling_bound.png"] = lambda: gp.settling_bound_figure(study.settling_samples, req, study.settling_bound)
     return figs
 
 
@@ -49,6 +53,7 @@ def write_design_outputs(study, data: dict, out_dir: Path, cfg, progress=None) -
             fig = build()
             fig.savefig(tmp / name, dpi=110)
             made.append(name)
+            del fig
         (tmp / "report.md").write_text(design_report(study, data, cfg, made))
 
 
@@ -125,6 +130,27 @@ def _comparison(study, ref) -> list[str]:
     return out
 
 
+def _settling_text(study, sb) -> list[str]:
+    """What the settling bound is and how it was found."""
+    req, p = study.requirements, study.point
+    n = len(study.settling_samples)
+    text = (f"- **Settling bound** (not in the paper; docs/gantry_dynamics.md): the move of the file's "
+            f"[move] table, simulated with its [drive], [servo] and [mismatch], must bring the head error into "
+            f"±{req.settling_band * 1e6:g} µm within {req.settling_time_limit * 1e3:g} ms after the command. "
+            f"It holds for β in " + ", ".join(f"[{_b(lo)}, {_b(hi)}]" for lo, hi in sb.intervals)
+            + (" (none)" if not sb.intervals else "") + f"; {n} simulated moves, bisection to 1e-5 in β/(1+β). "
+            f"At β = 0 the move settles in " + (f"{sb.at_beta_0 * 1e3:.3g} ms" if math.isfinite(sb.at_beta_0) else "— (does not settle)")
+            + ", with clamped joints (β = ∞) in " + (f"{sb.at_beta_inf * 1e3:.3g} ms" if math.isfinite(sb.at_beta_inf) else "— (does not settle)") + ".")
+    if sb.residual > 1e-2 * req.settling_time_limit:
+        text += (f" The settling time jumps at the bound (by {sb.residual * 1e3:.3g} ms): the last exit from the band "
+                 "moves to an earlier peak there, so the bound is where the requirement starts to hold, not a root.")
+    if p.settling is not None:
+        st = p.settling
+        text += (f" At the evaluated β = {p.beta:.4g}: " + (f"{st['settling_time_s'] * 1e3:.3g} ms." if st["settled"]
+                                                            else "the move does not settle."))
+    return [text]
+
+
 def req_accel(study) -> float:
     return study.requirements.acceleration
 
@@ -146,10 +172,13 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
     ref = cfg.reference.model_dump() if cfg.reference else {}
     L += ["| bound | requirement | " + " | ".join(METHOD_TITLES[n] for n in w) + (" | paper |" if ref else " |"),
           "|---|---|" + "---|" * len(w) + ("---|" if ref else "")]
-    for k in BOUND_KEYS:
+    for k in bound_keys(study):
         row = f"| `{k}` | {w['closed_form'].bounds[k].requirement} | " + " | ".join(_b(w[n].bounds[k].value) for n in w)
         L.append(row + (f" | {_b(ref.get(k))} |" if ref else " |"))
     L.append("")
+    if study.settling_bound is not None:
+        sb = study.settling_bound
+        L += _settling_text(study, sb) + [""]
     for win in (w["closed_form"], w["fe"]):
         for c in win.conflicts:
             L.append(f"- Conflict ({win.method}): {c}")

@@ -306,3 +306,33 @@ def design_bounds_figure(gantry: Gantry, requirements: Requirements,
         ax.legend(fontsize="small", loc="best")
     axes[0].set_title("Design bounds on the joint stiffness ratio (Fig. 10, Sec. 6)")
     return fig
+
+
+def settling_bound_figure(samples: Mapping[float, float], requirements: Requirements, bound) -> Figure:
+    """Settling time of the simulated move against β at the points the settling-bound search
+    evaluated (``samples``: β → settling time [s], inf when it did not settle), with the
+    requirement and the admissible intervals of the bound (issue 5; the move is the file's)."""
+    items = sorted((b, t) for b, t in samples.items() if 0 < b < np.inf)
+    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    if items:
+        b = np.array([i[0] for i in items])
+        t = np.array([i[1] for i in items])
+        ok = np.isfinite(t)
+        ax.plot(b[ok], t[ok] * 1e3, "o", ms=4, color="k", label="simulated move")
+        if (~ok).any():
+            top = (np.max(t[ok]) * 1e3 * 1.1) if ok.any() else 1.0
+            ax.plot(b[~ok], np.full((~ok).sum(), top), "x", color="C3", label="did not settle")
+    ax.axhline(requirements.settling_time_limit * 1e3, color="C1",
+               label=f"requirement ≤ {requirements.settling_time_limit * 1e3:g} ms")
+    for lo, hi in bound.intervals:
+        ax.axvspan(max(lo, 1e-3), min(hi, 1e3), color="C2", alpha=0.2)
+        if lo > 0:
+            ax.axvline(lo, color="C2", ls="--", label=rf"settling bound $\beta$ ≥ {lo:.4g}")
+    ax.set_xscale("log")
+    ax.set_xlabel(_BETA_LABEL)
+    ax.set_ylabel(f"settling time into ±{requirements.settling_band * 1e6:g} µm [ms]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    ax.set_title("Settling-time bound (simulated move)")
+    return fig

@@ -1,0 +1,155 @@
+"""The simulated move over a range of β: peak head error, settling time, peak joint moment and
+peak driving-force difference against the stiffness ratio (issue 5, Sec. 2), and the settling
+criterion the design procedure uses for its settling-time bound.
+
+Both reuse the β-independent work (the mesh and its matrices, the time grid, the command
+samples and the gravity loads: :class:`~flexmotion.gantry.dynamics.Preparation`); per β only
+the joint springs, the damping, the exact discretisation and the closed loop are rebuilt.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import closed_form as cf
+from .dynamics import DynamicSetup, Preparation, SimulationResult, simulate
+
+SWEEP_COLUMNS = (
+    ("beta", "beta", ""),
+    ("joint_stiffness_Nm_rad", "joint stiffness k = 6 EI beta / l", "N*m/rad"),
+    ("peak_head_error_m", "peak |e_F| over the run", "m"),
+    ("peak_head_error_after_move_m", "peak |e_F| after the command", "m"),
+    ("settling_time_s", "settling time into the band (empty: did not settle)", "s"),
+    ("peak_joint_moment_Nm", "peak |joint moment| of both joints", "N*m"),
+    ("peak_driving_force_difference_N", "peak |F_By1 - F_By2| (carriage model)", "N"),
+    ("peak_drive_force_difference_N", "peak |drive force 1 - drive force 2| (simulated)", "N"),
+    ("peak_sync_error_m", "peak |y_c2 - y_c1|", "m"),
+    ("peak_head_rotation_rad", "peak |head rotation|", "rad"),
+    ("fe_fundamental_hz", "FE fundamental, joints pinned at the carriages, head at its end position", "Hz"),
+    ("loop_mode_hz", "lowest oscillatory closed-loop mode", "Hz"),
+    ("loop_mode_damping", "its damping ratio", ""),
+)
+
+
+def row_of(result: SimulationResult) -> dict:
+    """One sweep row from a simulation (keys of :data:`SWEEP_COLUMNS`)."""
+    s = result.summary()
+    mode = result.modes[0] if result.modes else {"frequency_hz": math.nan, "damping_ratio": math.nan}
+    return {
+        "beta": result.beta,
+        "joint_stiffness_Nm_rad": s["joint_stiffness_Nm_rad"],
+        "peak_head_error_m": s["peak_head_error_m"],
+        "peak_head_error_after_move_m": s["peak_head_error_after_move_m"],
+        "settling_time_s": s["settling_time_s"],
+        "peak_joint_moment_Nm": s["peak_joint_moment_Nm"],
+        "peak_driving_force_difference_N": s.get("peak_driving_force_difference_N", math.nan),
+        "peak_drive_force_difference_N": s["peak_drive_force_difference_N"],
+        "peak_sync_error_m": s["peak_sync_error_m"],
+        "peak_head_rotation_rad": s["peak_head_rotation_rad"],
+        "fe_fundamental_hz": s["fe_frequencies_hz"][0],
+        "loop_mode_hz": mode["frequency_hz"],
+        "loop_mode_damping": mode["damping_ratio"],
+    }
+
+
+@dataclass
+class SweepResult:
+    """Rows of :data:`SWEEP_COLUMNS`, one per β, and the settings they were made with."""
+
+    setup: DynamicSetup
+    rows: list[dict]
+    wall_time_s: float
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def betas(self) -> np.ndarray:
+        return np.array([r["beta"] for r in self.rows])
+
+    def column(self, key: str) -> np.ndarray:
+        """A column as floats (a move that did not settle is nan)."""
+        return np.array([np.nan if r[key] is None else r[key] for r in self.rows], float)
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        names = [c[0] for c in SWEEP_COLUMNS]
+        return names, np.column_stack([self.column(k) for k in names])
+
+    def summary(self) -> dict:
+        st = self.column("settling_time_s")
+        settled = np.isfinite(st)
+        out = {"n_beta": len(self.rows), "beta": self.betas.tolist(), "wall_time_s": self.wall_time_s,
+               "settling_band_m": self.setup.settling_band, "rows": self.rows,
+               "columns": {k: {"meaning": m, "unit": u} for k, m, u in SWEEP_COLUMNS},
+               "not_settled_at_beta": self.betas[~settled].tolist(), "notes": self.notes}
+        if settled.any():
+            k = int(np.nanargmin(st))
+            out["fastest_settling"] = {"beta": float(self.betas[k]), "settling_time_s": float(st[k])}
+        return out
+
+
+def beta_sweep(setup: DynamicSetup, betas, progress=None) -> SweepResult:
+    """Simulate the setup's move at every β; ``progress(i, beta)`` is called after each."""
+    t0 = time.perf_counter()
+    prep = Preparation(setup)
+    rows = []
+    for i, b in enumerate(betas):
+        rows.append(row_of(simulate(setup, float(b), prep)))
+        if progress:
+            progress(i, float(b))
+    return SweepResult(setup, rows, time.perf_counter() - t0)
+
+
+class SettlingCriterion:
+    """β → settling time [s] of the simulated move (inf when it does not settle), for the
+    settling-time bound of the design procedure. Results are cached by β."""
+
+    def __init__(self, setup: DynamicSetup):
+        self.setup = setup
+        self.prep = Preparation(setup)
+        self.cache: dict[float, float] = {}
+        self.calls = 0
+
+    def result(self, beta: float) -> SimulationResult:
+        return simulate(self.setup, float(beta), self.prep)
+
+    def __call__(self, beta: float) -> float:
+        beta = float(beta)
+        if beta not in self.cache:
+            self.calls += 1
+            st = self.result(beta).settling
+            self.cache[beta] = st.time if st.settled else math.inf
+        return self.cache[beta]
+
+
+def parse_beta_range(text: str) -> np.ndarray:
+    """'LO:HI:N' → N values of β from LO to HI: geometric when LO > 0 (β is a ratio; the paper's
+    figures use log β), linear when LO = 0. Raises ValueError with the problem."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ValueError(f"expected LO:HI:N, got {text!r}")
+    try:
+        lo, hi = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"LO and HI must be numbers, got {text!r}") from None
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise ValueError(f"N must be an integer, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"LO and HI must be finite, got {text!r}")
+    if lo < 0:
+        raise ValueError(f"LO must be >= 0, got {text!r}")
+    if not hi > lo:
+        raise ValueError(f"HI must be greater than LO, got {text!r}")
+    if n < 2:
+        raise ValueError(f"N must be at least 2, got {text!r}")
+    if n > 1000:
+        raise ValueError(f"N must be at most 1000, got {text!r}")
+    return np.geomspace(lo, hi, n) if lo > 0 else np.linspace(lo, hi, n)
+
+
+def joint_stiffness_of(setup: DynamicSetup, beta: float) -> float:
+    return float(cf.joint_stiffness(beta, setup.gantry.EI, setup.gantry.length))

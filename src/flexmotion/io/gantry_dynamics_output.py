@@ -1,0 +1,119 @@
+"""Writes a simulated move (``gantry simulate``) and a β sweep (``gantry sweep``): CSV time
+histories or sweep rows, summary JSON and figures, all or nothing (:class:`OutputFolder`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .. import __version__
+from .writers import OutputFolder, dumps, write_csv
+
+SIMULATE_FILES = ("timeseries.csv", "summary.json", "time_histories.png", "settling.png")
+SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png")
+
+# the column meanings and units, written into summary.json beside the CSV
+TIMESERIES_COLUMNS = {
+    "t_s": "time [s]",
+    "command_m": "Y command g(t) of both axes [m]",
+    "head_x_m": "head position f along the beam [m]",
+    "head_error_m": "head position error e_F = H - g, Eqs. (5)-(6) [m]",
+    "head_rotation_rad": "beam slope at the head (rotational error) [rad]",
+    "e1_m": "joint 1 error y_c1 - g [m]",
+    "e2_m": "joint 2 error y_c2 - g [m]",
+    "sync_error_m": "synchronous error y_c2 - y_c1, Eq. (17) [m]",
+    "joint_moment1_Nm": "joint 1 moment, sign of Eqs. (11)-(12), (16) [N*m]",
+    "joint_moment2_Nm": "joint 2 moment [N*m]",
+    "joint_force1_N": "force of carriage 1 on the beam, +y (cf. Eq. (13)) [N]",
+    "joint_force2_N": "force of carriage 2 on the beam (cf. Eq. (14)) [N]",
+    "drive_force1_N": "force of drive 1 on its carriage (screw or linear motor) [N]",
+    "drive_force2_N": "force of drive 2 on its carriage [N]",
+    "drive_force_difference_N": "drive_force1 - drive_force2 [N]",
+    "actuator_force1_N": "actuator force of axis 1 (motor torque x 2 pi/lead) [N]",
+    "actuator_force2_N": "actuator force of axis 2 [N]",
+    "carriage_force1_N": "load force and Coulomb friction on carriage 1 [N]",
+    "carriage_force2_N": "load force and Coulomb friction on carriage 2 [N]",
+    "F_By1_N": "driving force F_By of carriage 1, Eqs. (18)-(22) with the simulated loads [N]",
+    "F_By2_N": "driving force F_By of carriage 2 [N]",
+    "F_By_difference_N": "F_By1 - F_By2 (cf. Eq. (24)) [N]",
+}
+
+
+def simulation_summary(res, cfg, csv_step: int) -> dict:
+    s = res.summary()
+    head = {k: s[k] for k in ("peak_head_error_m", "settling_time_s", "peak_joint_moment_Nm", "peak_sync_error_m")}
+    names, _ = res.columns()
+    return {"flexmotion_version": __version__, "title": cfg.title, **head, **s,
+            "columns": {n: TIMESERIES_COLUMNS.get(n, "") for n in names},
+            "csv_every_n_samples": csv_step, "input": cfg.model_dump()}
+
+
+def write_simulation_outputs(res, cfg, out_dir: Path, csv_step: int = 1, progress=None) -> dict:
+    """timeseries.csv, summary.json, time_histories.png and settling.png; returns the summary."""
+    import matplotlib.pyplot as plt
+    from ..plots.gantry_dynamics import settling_figure, time_histories_figure
+    summary = simulation_summary(res, cfg, csv_step)
+    with OutputFolder(out_dir, managed=SIMULATE_FILES) as tmp:
+        names, data = res.columns(csv_step)
+        write_csv(tmp / "timeseries.csv", names, data)
+        (tmp / "summary.json").write_text(dumps(summary) + "\n")
+        for name, build in (("time_histories.png", lambda: time_histories_figure(res, cfg.title)),
+                            ("settling.png", lambda: settling_figure(res))):
+            if progress:
+                progress(f"figure {name}")
+            fig = build()
+            fig.savefig(tmp / name, dpi=110)
+            plt.close(fig)
+    return summary
+
+
+def write_sweep_outputs(sweep, cfg, out_dir: Path, settling_limit: float | None = None) -> dict:
+    """sweep.csv, sweep.json and sweep.png; returns the JSON data."""
+    import matplotlib.pyplot as plt
+    from ..plots.gantry_dynamics import sweep_figure
+    data = {"flexmotion_version": __version__, "title": cfg.title, **sweep.summary(),
+            "settling_time_limit_s": settling_limit, "input": cfg.model_dump()}
+    with OutputFolder(out_dir, managed=SWEEP_FILES) as tmp:
+        names, rows = sweep.columns()
+        write_csv(tmp / "sweep.csv", names, rows)
+        (tmp / "sweep.json").write_text(dumps(data) + "\n")
+        fig = sweep_figure(sweep, cfg.title, settling_limit)
+        fig.savefig(tmp / "sweep.png", dpi=110)
+        plt.close(fig)
+    return data
+
+
+def simulation_text(res) -> str:
+    """A few lines for the terminal."""
+    s = res.summary()
+    st = res.settling
+    band = res.setup.settling_band * 1e6
+    lines = [f"beta = {s['beta']:.4g} (joint stiffness {s['joint_stiffness_Nm_rad']:.4g} N*m/rad), "
+             f"{res.t[-1]:.3g} s simulated in {res.wall_time_s:.3f} s ({s['n_states']} states)",
+             f"  peak head error {s['peak_head_error_m'] * 1e6:.2f} um "
+             f"(after the move {s['peak_head_error_after_move_m'] * 1e6:.2f} um)",
+             ("  settling time into +-%g um: %.2f ms" % (band, st.time * 1e3)) if st.settled else
+             f"  did NOT settle into +-{band:g} um within the {res.setup.move.t_after:g} s window",
+             f"  peak joint moment {s['peak_joint_moment_Nm']:.1f} N*m, peak synchronous error "
+             f"{s['peak_sync_error_m'] * 1e6:.2f} um"]
+    if "peak_driving_force_difference_N" in s:
+        lines.append(f"  peak driving-force difference {s['peak_driving_force_difference_N']:.1f} N (carriage model)")
+    if res.modes:
+        m = res.modes[0]
+        lines.append(f"  lowest closed-loop mode {m['frequency_hz']:.1f} Hz (damping {m['damping_ratio']:.3f}); "
+                     f"FE fundamental with the joints pinned {s['fe_frequencies_hz'][0]:.1f} Hz")
+    for n in res.notes:
+        lines.append(f"  note: {n}")
+    return "\n".join(lines)
+
+
+def sweep_text(sweep) -> str:
+    lines = ["beta        settling [ms]  peak e_F [um]  peak M [N*m]  peak dF_By [N]  peak sync [um]"]
+    for r in sweep.rows:
+        st = r["settling_time_s"]
+        st_text = "not settled" if st is None else f"{st * 1e3:.2f}"
+        dF = r["peak_driving_force_difference_N"]
+        lines.append(f"{r['beta']:<10.4g}  {st_text:<13}  {r['peak_head_error_m'] * 1e6:<13.2f}  "
+                     f"{r['peak_joint_moment_Nm']:<12.1f}  {'-' if math.isnan(dF) else f'{dF:.1f}':<14}  "
+                     f"{r['peak_sync_error_m'] * 1e6:.2f}")
+    return "\n".join(lines)
