@@ -615,6 +615,36 @@ def _loops(prep: Preparation, beta: float) -> tuple[list[ClosedLoop], float]:
     return loops, eta
 
 
+def check_friction_step(setup: DynamicSetup, prep: Preparation | None = None) -> None:
+    """Refuse, before any work, a Coulomb friction too steep for the explicit update: its slope
+    at v = 0, F/v_s, times dt/m_c must stay <= 1. F is the drive's Coulomb friction plus, with
+    ``lm_friction``, twice the LM friction of the carriage model under the quasi-static loads
+    of the command with clamped joints (the largest joint moments); the loop checks again with
+    the simulated loads. Raises :class:`FrictionStepError`."""
+    d, mm, g = setup.drive, setup.mismatch, setup.gantry
+    if not (d.coulomb_friction > 0 or d.lm_friction):
+        return
+    F = d.coulomb_friction
+    if d.lm_friction and g.carriage is not None:
+        prep = prep or Preparation(setup)
+        a = prep.gdd
+        w_a, P_a = g.beam.mass_per_length * a, g.head_mass * a
+        R = cf.inertial_reactions(prep.xi, math.inf, w_a, P_a, g.length)
+        M = cf.inertial_joint_moments(prep.xi, math.inf, w_a, P_a, g.length)
+        Mt = g.head_offset_y * prep.P_g + g.head_offset_z * P_a
+        lm = 0.0
+        for i, share in ((0, 1 - prep.xi), (1, prep.xi)):
+            _, fr, _ = driving_forces(R[i] + d.carriage_mass * a, prep.R_g[i], M[i], prep.M_g[i], share * Mt,
+                                      g.carriage, np.where(prep.gd < 0, -1.0, 1.0))
+            lm = max(lm, float(np.max(fr[np.isfinite(fr)])) if np.isfinite(fr).any() else 0.0)
+        F += 2 * lm
+    F *= max(mm.friction_scale)
+    if F / d.friction_velocity * setup.servo.dt / d.carriage_mass > 1.0:
+        raise FrictionStepError(
+            f"the Coulomb friction (up to {F:.4g} N) regularised over {d.friction_velocity:g} m/s is too steep "
+            f"for the sample time: friction_velocity must be >= {F * setup.servo.dt / d.carriage_mass:.3g} m/s")
+
+
 def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) -> SimulationResult:
     """Simulate the move at stiffness ratio β from rest in the equilibrium the servos hold at
     the start (encoder offsets and loads included). Raises :class:`DynamicsError` when the
@@ -625,6 +655,7 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
     car = g.carriage
     if d.lm_friction and car is None:
         raise ValueError("lm_friction needs the gantry's carriage geometry")
+    check_friction_step(setup, prep)
     loops, eta = _loops(prep, beta)
     for k in sorted({0, len(loops) // 2, len(loops) - 1}):
         rho = loops[k].spectral_radius
