@@ -6,13 +6,15 @@ the beam is in equilibrium in the accelerating frame. The head error, the joint 
 joint forces and the driving-force difference are then those of Eqs. (5), (11)–(16), (13)–(14)
 and (24) with the simulated joint errors e₁, e₂.
 
-Tolerance of those comparisons, 1e-4 relative: the state carries the absolute positions (1.6 m
-of travel here) and the exactly discretised rigid motion accumulates round-off of ~1e-16 of
-the travel per step; over the ~3000 steps that is ~3e-10 m against a 30 µm deflection, and the
-observed differences grow linearly in time, change sign with the sample rate and scale with
-the mesh's stiffness, as round-off does. The transients (slowest closed-loop pole, the
-integrator's, 94 rad/s; the beam's damping set to 30 %) have decayed to below 1e-7 of their
-start by the sample times compared.
+Tolerances. The head error agrees to ~1e-8 and, with a ball screw, the joint loads too: the
+simulation carries the absolute travel in one coordinate that no stiffness touches, so the
+round-off scales with the small relative motions, and the exponential is exact. With a direct
+drive the held actuator force steps every sample by the feed-forward's increment (the viscous
+compensation grows with the velocity: c_v·a·dt ≈ 0.2 N of ~10³ N) and, with no screw to smooth
+it, the carriage and the joint loads ripple at ~1e-5: hence 1e-4 for the loads (REL_LOADS) and
+1e-6 for the head error (REL). Constant errors are held to ~1e-10 m by the sampled loop
+(SAMPLING). The transients (slowest closed-loop pole, the integrator's, 94 rad/s; the beam's
+damping set to 30 %) have decayed to below 1e-7 of their start by the sample times compared.
 """
 
 import dataclasses
@@ -35,8 +37,9 @@ from flexmotion.gantry.system import Gantry
 
 A, T, XI = 40.0, 0.2, 0.3
 QS = DynamicsOptions(damping_ratio=0.3)     # heavy structural damping: transients die quickly
-REL = 1e-4
-ROUND_OFF = 2e-9   # m: the accumulated round-off of the absolute positions (module docstring)
+REL = 1e-6          # head error against Eq. (5)
+REL_LOADS = 1e-4    # joint loads and driving forces (the direct drive's sample-rate ripple)
+ROUND_OFF = 1e-9    # m: constant errors as the sampled loop holds them (module docstring)
 
 
 @pytest.fixture(scope="module")
@@ -70,11 +73,11 @@ def test_constant_acceleration_reproduces_eqs_5_11_to_16(gantry, drive, beta):
         assert h["head_error_m"][k] == pytest.approx(cf.head_error(XI, beta, e1, e2, w_a, P_a, l, EI), rel=REL)
         M1, M2 = cf.inertial_joint_moments(XI, beta, w_a, P_a, l)
         Md = float(cf.mismatch_moment(beta, e2 - e1, EI, l))
-        assert h["joint_moment1_Nm"][k] == pytest.approx(M1 - Md, rel=REL, abs=1e-3)
-        assert h["joint_moment2_Nm"][k] == pytest.approx(M2 + Md, rel=REL, abs=1e-3)
+        assert h["joint_moment1_Nm"][k] == pytest.approx(M1 - Md, rel=REL_LOADS, abs=1e-3)
+        assert h["joint_moment2_Nm"][k] == pytest.approx(M2 + Md, rel=REL_LOADS, abs=1e-3)
         R1, R2 = cf.inertial_reactions(XI, beta, w_a, P_a, l)
-        assert h["joint_force1_N"][k] == pytest.approx(R1 - 2 * Md / l, rel=REL)
-        assert h["joint_force2_N"][k] == pytest.approx(R2 + 2 * Md / l, rel=REL)
+        assert h["joint_force1_N"][k] == pytest.approx(R1 - 2 * Md / l, rel=REL_LOADS)
+        assert h["joint_force2_N"][k] == pytest.approx(R2 + 2 * Md / l, rel=REL_LOADS)
 
 
 @pytest.mark.parametrize("beta", [0.3, 0.95, 5.0])
@@ -93,9 +96,9 @@ def test_constant_acceleration_driving_forces_are_eqs_21_and_24(gantry, beta):
         k = at(res, t)
         for F, loads in ((h["F_By1_N"][k], l1), (h["F_By2_N"][k], l2)):
             ref = driving_force_case_i(dataclasses.replace(loads, R_a=loads.R_a + m_c * A), car)
-            assert F == pytest.approx(ref, rel=REL)
+            assert F == pytest.approx(ref, rel=REL_LOADS)
         dF = float(driving_force_difference(XI, beta, A / gantry.gravity, car, gantry.length, P_g))
-        assert h["F_By_difference_N"][k] == pytest.approx(dF, rel=REL)
+        assert h["F_By_difference_N"][k] == pytest.approx(dF, rel=REL_LOADS)
 
 
 def test_encoder_offset_gives_a_steady_mismatch_and_the_eq16_moment(gantry):
@@ -152,28 +155,36 @@ def test_identical_axes_with_the_head_at_midspan_keep_in_sync(gantry):
 
 
 def test_clamped_joints_are_the_limit_of_stiff_ones(gantry):
+    """β → ∞ approaches the clamped joints (β = inf, the end rotations removed) at the rate 1/β:
+    the joint's compliance against the beam's. The fitted rate of the largest differences of the
+    head error and the joint moment over β = 1e3 ... 1e5 is −1 to 2 %."""
     setup = make_setup(gantry, BALL_SCREW)
     prep = Preparation(setup)
-    a, b = simulate(setup, math.inf, prep), simulate(setup, 1e7, prep)
-    # the difference is O(1/β) ~ 1e-7 of the values, here hidden by the round-off (ROUND_OFF)
-    for key in ("head_error_m", "joint_moment1_Nm", "joint_moment2_Nm", "drive_force_difference_N"):
-        scale = np.max(np.abs(a.histories[key]))
-        assert np.max(np.abs(a.histories[key] - b.histories[key])) < 1e-4 * scale, key
+    clamped = simulate(setup, math.inf, prep)
+    betas = np.array([1e3, 1e4, 1e5])
+    for key in ("head_error_m", "joint_moment1_Nm", "drive_force_difference_N"):
+        ref = clamped.histories[key]
+        d = [np.max(np.abs(simulate(setup, b, prep).histories[key] - ref)) / np.max(np.abs(ref)) for b in betas]
+        rate = np.polyfit(np.log(betas), np.log(d), 1)[0]
+        assert abs(rate + 1) < 0.02, (key, rate)
+        assert d[-1] < 1e-5, key
 
 
 def test_direct_drive_is_the_limit_of_a_stiff_light_screw(gantry):
-    """A ball screw 1000× stiffer with a rotor 300× lighter moves as a linear motor on a carriage
-    carrying the rotor's reflected mass."""
+    """A ball screw 10⁴× stiffer than the example's with a rotor 300× lighter moves as a linear
+    motor on a carriage carrying the rotor's reflected mass: the head error and the synchronous
+    error to 1e-6 of their peaks (measured 3e-8, 2e-7), the joint moment, which has the most
+    high-frequency content, to 1e-4 (measured 2.5e-5; the screw mode is at 1.6e5 Hz)."""
     J = 1e-6
     m_r = J * (2 * math.pi / 0.02) ** 2
-    screw = Drive(carriage_mass=15.0, kind="ball_screw", lead=0.02, rotor_inertia=J, stiffness=1e11, damping=0.0,
+    screw = Drive(carriage_mass=15.0, kind="ball_screw", lead=0.02, rotor_inertia=J, stiffness=1e12, damping=0.0,
                   viscous_friction=50.0, feedback="scale")
     direct = dataclasses.replace(DIRECT, carriage_mass=15.0 + m_r)
     a = simulate(make_setup(gantry, screw, bandwidth_hz=100.0), 0.95)
     b = simulate(make_setup(gantry, direct, bandwidth_hz=100.0), 0.95)
-    for key in ("head_error_m", "joint_moment1_Nm", "sync_error_m"):
+    for key, tol in (("head_error_m", 1e-6), ("sync_error_m", 1e-6), ("joint_moment1_Nm", 1e-4)):
         scale = np.max(np.abs(b.histories[key]))
-        assert np.max(np.abs(a.histories[key] - b.histories[key])) < 2e-3 * scale, key
+        assert np.max(np.abs(a.histories[key] - b.histories[key])) < tol * scale, key
 
 
 @pytest.mark.parametrize("beta", [0.3, 3.0])
@@ -244,8 +255,9 @@ def test_too_steep_friction_is_refused(gantry):
 
 def test_lm_friction_in_the_loop_is_the_carriage_model(gantry):
     """With the LM friction acting on the motion, the friction force on each carriage during the
-    cruise is the carriage model's F_By − R_a (evaluated after the run on the recorded loads),
-    to the one-sample lag of the loads in the loop."""
+    cruise is the carriage model's F_By − R_a (evaluated after the run on the recorded loads,
+    the vectorised solver against the loop's scalar one), to the one-sample lag of the loads in
+    the loop (measured 8e-9: the loads are steady in the cruise)."""
     drive = dataclasses.replace(DIRECT, lm_friction=True)
     move = Move(make_profile("trapezoidal", 0.5, 1.0, 40.0), head_xi=XI, t_after=0.02)
     res = simulate(make_setup(gantry, drive, bandwidth_hz=100.0, move=move), 0.95)
@@ -255,7 +267,7 @@ def test_lm_friction_in_the_loop_is_the_carriage_model(gantry):
         for i in (1, 2):
             fr = -h[f"carriage_force{i}_N"][k]
             assert 1.0 < fr < 100.0
-            assert fr == pytest.approx(h[f"F_By{i}_N"][k] - h[f"joint_force{i}_N"][k], rel=1e-4)
+            assert fr == pytest.approx(h[f"F_By{i}_N"][k] - h[f"joint_force{i}_N"][k], rel=1e-7)
 
 
 def test_moving_head_follows_eq5_along_its_path(gantry):

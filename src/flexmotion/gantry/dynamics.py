@@ -264,8 +264,9 @@ _O = {name: i for i, name in enumerate(OUTPUTS)}
 
 @dataclass
 class Plant:
-    """M q̈ + C q̇ + K q = B u on the free DOFs, u = (actuator 1, 2, carriage force 1, 2), and
-    the output map ``O`` of :data:`OUTPUTS` on [x; u], x = [q; q̇]."""
+    """M z̈ + C ż + K z = B u in the plant's coordinates z (q = T z on the free DOFs q),
+    u = (actuator 1, 2, carriage force 1, 2), and the output map ``O`` of :data:`OUTPUTS` on
+    [x; u], x = [z; ż]."""
 
     M: np.ndarray
     C: np.ndarray
@@ -275,6 +276,7 @@ class Plant:
     free: np.ndarray
     n_full: int
     eta: float
+    T: np.ndarray          # q (free DOFs) = T z: the plant's coordinates z (see build_plant)
 
     @property
     def n(self) -> int:
@@ -341,34 +343,51 @@ def build_plant(prep: Preparation, beta: float, f: float, eta: float) -> Plant:
             C[np.ix_(pair, pair)] += d.damping * np.array([[1.0, -1.0], [-1.0, 1.0]])
         B[mdof[i], i] = 1.0
     free = np.setdiff1d(np.arange(nf), fixed)
-    Mr, Cr, Kr = (X[np.ix_(free, free)] for X in (M, C, K))
-    Br = B[free]
     n = free.size
     pos = {int(dof): k for k, dof in enumerate(free)}
+    # Coordinates z with q = T z: carriage 1's absolute position, every other translation relative
+    # to it (T: the identity with carriage 1's column replaced by the rigid translation r). The
+    # large absolute travel then sits in one coordinate that no stiffness touches (K r = 0,
+    # set exactly), so the round-off of the discretisation scales with the small relative motions.
+    j0 = pos[cpos[0]]
+    r = np.zeros(n)
+    translations = [int(x) for x in nd[:, 0]] + list(range(nb, nf))
+    r[[pos[dof] for dof in translations]] = 1.0
+    T = np.eye(n)
+    T[:, j0] = r
+    Mz = T.T @ M[np.ix_(free, free)] @ T
+    Kz = T.T @ K[np.ix_(free, free)] @ T
+    Kz[:, j0] = 0.0
+    Kz[j0, :] = 0.0
+    Cz = T.T @ C[np.ix_(free, free)] @ T
+    Bz = T.T @ B[free]
 
-    # q̈ = Qx x + Qu u
-    cho = scipy.linalg.cho_factor(Mr)
-    Qx = -scipy.linalg.cho_solve(cho, np.hstack([Kr, Cr]))
-    Qu = scipy.linalg.cho_solve(cho, Br)
-    Qxu = np.hstack([Qx, Qu])                       # on [x; u]
+    # z̈ = Qx [z; ż] + Qu u, q̈ = T z̈
+    cho = scipy.linalg.cho_factor(Mz)
+    Qxu = np.hstack([-scipy.linalg.cho_solve(cho, np.hstack([Kz, Cz])), scipy.linalg.cho_solve(cho, Bz)])
     nz = 2 * n + 4
     O = np.zeros((len(OUTPUTS), nz))
 
     def q_row(dof):
-        r = np.zeros(nz)
-        r[pos[dof]] = 1.0
-        return r
+        row = np.zeros(nz)
+        row[:n] = T[pos[dof]]
+        return row
 
     def v_row(dof):
-        r = np.zeros(nz)
-        r[n + pos[dof]] = 1.0
-        return r
+        row = np.zeros(nz)
+        row[n:2 * n] = T[pos[dof]]
+        return row
 
-    Cb = eta * Kb
+    def rigid_free(row):
+        """A beam-only stiffness row in z: exactly zero on the rigid coordinate."""
+        out = row @ T
+        out[j0] = 0.0
+        return out
+
     for i in range(2):
         O[_O[f"yc{i + 1}"]] = q_row(cpos[i])
         O[_O[f"vc{i + 1}"]] = v_row(cpos[i])
-        O[_O[f"ac{i + 1}"]] = Qxu[pos[cpos[i]]]
+        O[_O[f"ac{i + 1}"]] = T[pos[cpos[i]]] @ Qxu
         O[_O[f"ym{i + 1}"]] = q_row(mdof[i])
         if screw:
             O[_O[f"Fd{i + 1}"]] = d.stiffness * (q_row(mdof[i]) - q_row(cpos[i])) \
@@ -377,18 +396,20 @@ def build_plant(prep: Preparation, beta: float, f: float, eta: float) -> Plant:
             O[_O[f"Fd{i + 1}"], 2 * n + i] = 1.0
         # force and moment the joint exerts on the beam: the beam's own equation at its end DOFs
         for name, dof, sign in ((f"R{i + 1}", w_end[i], 1.0), (f"M{i + 1}", th_end[i], 1.0 if i == 0 else -1.0)):
-            row = Mb[dof, free] @ Qxu
-            row[:n] += Kb[dof, free]
-            row[n:2 * n] += Cb[dof, free]
+            row = (Mb[dof, free] @ T) @ Qxu
+            row[:n] += rigid_free(Kb[dof, free])
+            row[n:2 * n] += eta * rigid_free(Kb[dof, free])
             O[_O[name]] = sign * row
     head = np.zeros(nf)
     head[dofs[0]] = N[0]
-    O[_O["ah"]] = head[free] @ Qxu
-    return Plant(Mr, Cr, Kr, Br, O, free, nf, eta)
+    O[_O["ah"]] = (head[free] @ T) @ Qxu
+    return Plant(Mz, Cz, Kz, Bz, O, free, nf, eta, T)
 
 
 def discretise(plant: Plant, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation (Φ, Γ) of ẋ = [[0, I], [−M⁻¹K, −M⁻¹C]] x + [0; M⁻¹B] u."""
+    """Exact zero-order-hold discretisation (Φ, Γ) of ẋ = [[0, I], [−M⁻¹K, −M⁻¹C]] x + [0; M⁻¹B] u:
+    the exponential of the augmented matrix [[A, B], [0, 0]] dt, balanced first (an exact
+    power-of-two diagonal scaling: the blocks differ by ~12 orders of magnitude)."""
     n = plant.n
     cho = scipy.linalg.cho_factor(plant.M)
     A = np.zeros((2 * n + 4, 2 * n + 4))
@@ -396,7 +417,8 @@ def discretise(plant: Plant, dt: float) -> tuple[np.ndarray, np.ndarray]:
     A[n:2 * n, :n] = -scipy.linalg.cho_solve(cho, plant.K)
     A[n:2 * n, n:2 * n] = -scipy.linalg.cho_solve(cho, plant.C)
     A[n:2 * n, 2 * n:] = scipy.linalg.cho_solve(cho, plant.B)
-    E = scipy.linalg.expm(A * dt)
+    Ab, (scale, _) = scipy.linalg.matrix_balance(A * dt, permute=False, separate=True)
+    E = scale[:, None] * scipy.linalg.expm(Ab) / scale[None, :]
     return E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
 
 
@@ -417,6 +439,7 @@ class ClosedLoop:
     Cy: np.ndarray
     Dy: np.ndarray
     n_plant_state: int
+    T: np.ndarray          # the plant's coordinate map q = T z
 
     @property
     def spectral_radius(self) -> float:
@@ -493,7 +516,7 @@ def close_loop(plant: Plant, Phi: np.ndarray, Gam: np.ndarray, servo: ServoDesig
     Dy[:len(OUTPUTS), 6:8] += O[:, n2 + 2:n2 + 4]
     Cy[_Y["uc1"]:_Y["uc2"] + 1], Dy[_Y["uc1"]:_Y["uc2"] + 1] = Ucx, Ucw
     Cy[_Y["ua1"]:_Y["ua2"] + 1], Dy[_Y["ua1"]:_Y["ua2"] + 1] = Uax, Uaw
-    return ClosedLoop(A, B, Cy, Dy, n2)
+    return ClosedLoop(A, B, Cy, Dy, n2, plant.T)
 
 
 def loop_modes(loop: ClosedLoop, dt: float, max_damping: float = 0.5) -> list[dict]:
@@ -767,8 +790,10 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
 def _histories(prep: Preparation, loops, beta, Xs, W, Y) -> dict[str, np.ndarray]:
     """Named time histories from the states and outputs."""
     plant_free = _free_beam_dofs(prep, beta)
+    n = loops[0].n_plant_state // 2
+    T = loops[0].T
     q = np.zeros((Xs.shape[0], prep.n_b))
-    q[:, plant_free] = Xs[:, :plant_free.size]
+    q[:, plant_free] = (Xs[:, :n] @ T.T)[:, :plant_free.size]
     dofs, N = prep.shape(prep.f)
     dofs1, N1 = prep.shape(prep.f, 1)
     H = np.einsum("kj,kj->k", N, np.take_along_axis(q, dofs, axis=1))
