@@ -67,3 +67,10 @@ def test_spectrum_peaks_of_two_damped_tones():
     assert [p[0] for p in peaks] == pytest.approx([f1, f2], rel=1e-4)
     assert peaks[0][1] > 10 * peaks[1][1]
     assert spectrum_peaks(np.zeros(100), dt) == []
+
+
+def test_blackman_harris_window_is_scipys():
+    from scipy.signal.windows import blackmanharris
+    from flexmotion.gantry.response import blackman_harris
+    for n in (8, 101, 1000):
+        assert np.allclose(blackman_harris(n), blackmanharris(n, sym=False), atol=1e-15)

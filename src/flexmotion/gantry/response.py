@@ -62,6 +62,13 @@ def settling(t, e, band: float, t_end: float, tail: float = 0.25) -> Settling:
     return Settling(True, max(exit_t - t_end, 0.0), exit_t, band, t_end, window_end, final)
 
 
+def blackman_harris(n: int) -> np.ndarray:
+    """The periodic 4-term Blackman–Harris window (Harris 1978, −92 dB side lobes)."""
+    a0, a1, a2, a3 = 0.35875, 0.48829, 0.14128, 0.01168
+    x = 2 * np.pi * np.arange(n) / n
+    return a0 - a1 * np.cos(x) + a2 * np.cos(2 * x) - a3 * np.cos(3 * x)
+
+
 def spectrum_peaks(signal, dt: float, n_peaks: int = 3, f_min: float = 0.0, pad: int = 16,
                    rel_height: float = 1e-4, f_max: float = math.inf) -> list[tuple[float, float]]:
     """Frequencies [Hz] and amplitudes of the largest peaks of a signal's spectrum, sorted by
@@ -71,14 +78,13 @@ def spectrum_peaks(signal, dt: float, n_peaks: int = 3, f_min: float = 0.0, pad:
     there and outside the main lobe (±4 bins of the unpadded transform) of a larger one are kept, each refined by a
     parabola through the log magnitudes of the three samples around it (the top of the window's
     main lobe is close to a Gaussian, for which this is exact)."""
-    from scipy.signal.windows import blackmanharris
     x = np.asarray(signal, float)
     x = x - x.mean()
     n = x.size
     if n < 8:
         raise ValueError("need at least 8 samples")
     nfft = 1 << int(math.ceil(math.log2(n * pad)))
-    X = np.abs(np.fft.rfft(x * blackmanharris(n, sym=False), nfft))
+    X = np.abs(np.fft.rfft(x * blackman_harris(n), nfft))
     f = np.fft.rfftfreq(nfft, dt)
     band = (f >= f_min) & (f <= f_max)
     top = X[band].max() if band.any() else 0.0
