@@ -27,7 +27,7 @@ M q̈ + C q̇ + K q = B u is discretised exactly for the held inputs (matrix exp
 closed with the controller into x_{k+1} = A x_k + B w_k, stepped at the sample rate. A moving
 head changes M(f): the closed loop is built on a grid of head positions and interpolated
 linearly between them (second order in the grid step); the convective terms of the head's
-acceleration (2ḟ w_xt, ḟ² w_xx, f̈ w_x) are neglected (docs: < 1e-3 of the inertia load).
+acceleration (2ḟ w_xt, ḟ² w_xx, f̈ w_x) are neglected (docs: ~1e-3 of the inertia load).
 Coulomb friction (regularised, |F| tanh(v/v_s)) is evaluated explicitly at each sample.
 
 Driving forces: the force of the drive on each carriage and the actuator force come out of the
