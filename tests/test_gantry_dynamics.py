@@ -27,7 +27,7 @@ from gantry_dynamics_support import BALL_SCREW, DIRECT, constant_acceleration_mo
 from flexmotion.beam import Section
 from flexmotion.gantry import closed_form as cf
 from flexmotion.gantry import fe
-from flexmotion.gantry.carriage import CarriageLoads, driving_force_case_i, driving_force_difference
+from flexmotion.gantry.carriage import driving_force_case_i, driving_force_difference
 from flexmotion.gantry.dynamics import (DynamicsError, DynamicsOptions, Drive, FrictionStepError, Mismatch, Move,
                                         Preparation, _loops, loop_modes, simulate)
 from flexmotion.gantry.fe import GantryBeam

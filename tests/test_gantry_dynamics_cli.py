@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import tomllib
 
 import numpy as np
@@ -155,6 +154,26 @@ def test_sweep_writes_rows_with_a_progress_bar(tmp_path, capsys):
     assert np.all(np.diff(data[:, k["peak_head_error_m"]]) < 0)
     assert np.all(np.diff(data[:, k["peak_joint_moment_Nm"]]) > 0)
     assert f"wrote {out / 'sweep.csv'}" in so
+
+
+def test_sweep_marks_unstable_betas_and_goes_on(tmp_path, capsys):
+    """A β at which the closed loop is unstable is a result of the sweep, not a failure: its row
+    says so (stable = 0, no numbers) and the note gives the spectral radius."""
+    cfg = example(tmp_path, set={"drive.feedback": '"scale"'})
+    out = tmp_path / "out"
+    rc, so, se = run(["gantry", "sweep", cfg, "--beta", "0.5:2:2", "--out", out, "--quiet"], capsys)
+    assert rc == 0, se
+    assert so.count("UNSTABLE closed loop") == 2 and "spectral radius" in so
+    js = strict_json((out / "sweep.json").read_text(encoding="utf-8"))
+    assert js["unstable_at_beta"] == [0.5, 2.0] and [r["stable"] for r in js["rows"]] == [0, 0]
+    assert js["rows"][0]["settling_time_s"] is None
+
+
+def test_settling_criterion_counts_an_unstable_beta_as_not_settling(tmp_path):
+    from flexmotion.gantry.sweep import SettlingCriterion
+    cfg = load_gantry_config(example(tmp_path, set={"drive.feedback": '"scale"'}))
+    crit = SettlingCriterion(cfg.dynamic_setup())
+    assert crit(0.95) == float("inf") and "unstable" in crit.notes[0]
 
 
 def test_sweep_quiet_and_linear_range(tmp_path, capsys):

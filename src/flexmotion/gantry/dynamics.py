@@ -156,6 +156,12 @@ class Move:
     x: Profile | None = None
     t_after: float = 0.1
 
+    def __post_init__(self):
+        if not (math.isfinite(self.t_after) and self.t_after > 0):
+            raise ValueError("t_after must be > 0")
+        if not 0.0 <= self.head_xi <= 1.0:
+            raise ValueError("head_xi must be in [0, 1]")
+
     def head_f(self, t, length: float) -> np.ndarray:
         t = np.asarray(t, float)
         if self.x is None:
@@ -194,8 +200,10 @@ class DynamicSetup:
 
     @property
     def t_command_end(self) -> float:
-        return self.move.y.end_time + max(self.mismatch.command_delay) if self.move.x is None else \
-            max(self.move.y.end_time + max(self.mismatch.command_delay), self.move.x.end_time)
+        """When the last command ends [s]: the Y move (on the later of the delayed axes) or the
+        head's X move."""
+        y_end = self.move.y.end_time + max(self.mismatch.command_delay)
+        return y_end if self.move.x is None else max(y_end, self.move.x.end_time)
 
     @property
     def t_stop(self) -> float:

@@ -198,6 +198,8 @@ def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n
     timings["evaluate"] = time.perf_counter() - t0
     bare = float(cf.natural_frequency(np.inf, g.EI, g.beam.mass_per_length, g.length, 1))
     samples = dict(getattr(settling_time, "cache", {})) if sb is not None else {}
+    if sb is not None:
+        notes = notes + [f"settling bound: {n}" for n in dict.fromkeys(getattr(settling_time, "notes", []))]
     return DesignStudy(g, req, windows, ClosedFormMethod(g).clamped_fundamental_hz, bare, point,
                        midspan_head_error_bound(g, req), timings, notes, sb, samples)
 

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import closed_form as cf
-from .dynamics import DynamicSetup, Preparation, SimulationResult, simulate
+from .dynamics import DynamicSetup, DynamicsError, FrictionStepError, Preparation, SimulationResult, simulate
 
 SWEEP_COLUMNS = (
     ("beta", "beta", ""),
+    ("stable", "1 if the closed loop is stable at this beta, 0 if not (then the rest is empty)", ""),
     ("joint_stiffness_Nm_rad", "joint stiffness k = 6 EI beta / l", "N*m/rad"),
     ("peak_head_error_m", "peak |e_F| over the run", "m"),
     ("peak_head_error_after_move_m", "peak |e_F| after the command", "m"),
@@ -41,6 +41,7 @@ def row_of(result: SimulationResult) -> dict:
     mode = result.modes[0] if result.modes else {"frequency_hz": math.nan, "damping_ratio": math.nan}
     return {
         "beta": result.beta,
+        "stable": 1,
         "joint_stiffness_Nm_rad": s["joint_stiffness_Nm_rad"],
         "peak_head_error_m": s["peak_head_error_m"],
         "peak_head_error_after_move_m": s["peak_head_error_after_move_m"],
@@ -83,34 +84,53 @@ class SweepResult:
         out = {"n_beta": len(self.rows), "beta": self.betas.tolist(), "wall_time_s": self.wall_time_s,
                "settling_band_m": self.setup.settling_band, "rows": self.rows,
                "columns": {k: {"meaning": m, "unit": u} for k, m, u in SWEEP_COLUMNS},
-               "not_settled_at_beta": self.betas[~settled].tolist(), "notes": self.notes}
+               "not_settled_at_beta": self.betas[~settled].tolist(),
+               "unstable_at_beta": self.betas[self.column("stable") == 0].tolist(), "notes": self.notes}
         if settled.any():
             k = int(np.nanargmin(st))
             out["fastest_settling"] = {"beta": float(self.betas[k]), "settling_time_s": float(st[k])}
         return out
 
 
+def unstable_row(beta: float) -> dict:
+    """The row of a β at which the closed loop is unstable (or a carriage self-locks)."""
+    row = {k: math.nan for k, _, _ in SWEEP_COLUMNS}
+    row.update(beta=beta, stable=0, settling_time_s=None)
+    return row
+
+
 def beta_sweep(setup: DynamicSetup, betas, progress=None) -> SweepResult:
-    """Simulate the setup's move at every β; ``progress(i, beta)`` is called after each."""
+    """Simulate the setup's move at every β; ``progress(i, beta)`` is called after each. A β at
+    which the loop is unstable (or a carriage self-locks) gets a row marked ``stable = 0`` and a
+    note; the sweep goes on."""
     t0 = time.perf_counter()
     prep = Preparation(setup)
-    rows = []
+    rows, notes = [], []
     for i, b in enumerate(betas):
-        rows.append(row_of(simulate(setup, float(b), prep)))
+        try:
+            rows.append(row_of(simulate(setup, float(b), prep)))
+        except FrictionStepError:
+            raise
+        except DynamicsError as exc:
+            rows.append(unstable_row(float(b)))
+            notes.append(str(exc))
         if progress:
             progress(i, float(b))
-    return SweepResult(setup, rows, time.perf_counter() - t0)
+    return SweepResult(setup, rows, time.perf_counter() - t0, notes)
 
 
 class SettlingCriterion:
-    """β → settling time [s] of the simulated move (inf when it does not settle), for the
-    settling-time bound of the design procedure. Results are cached by β."""
+    """β → settling time [s] of the simulated move (inf when it does not settle, and when the
+    closed loop is unstable or a carriage self-locks at that β: such a β cannot meet a settling
+    requirement; ``notes`` says which), for the settling-time bound of the design procedure.
+    Results are cached by β."""
 
     def __init__(self, setup: DynamicSetup):
         self.setup = setup
         self.prep = Preparation(setup)
         self.cache: dict[float, float] = {}
         self.calls = 0
+        self.notes: list[str] = []
 
     def result(self, beta: float) -> SimulationResult:
         return simulate(self.setup, float(beta), self.prep)
@@ -119,8 +139,15 @@ class SettlingCriterion:
         beta = float(beta)
         if beta not in self.cache:
             self.calls += 1
-            st = self.result(beta).settling
-            self.cache[beta] = st.time if st.settled else math.inf
+            try:
+                st = self.result(beta).settling
+            except FrictionStepError:
+                raise
+            except DynamicsError as exc:
+                self.notes.append(str(exc))
+                self.cache[beta] = math.inf
+            else:
+                self.cache[beta] = st.time if st.settled else math.inf
         return self.cache[beta]
 
 
@@ -150,6 +177,3 @@ def parse_beta_range(text: str) -> np.ndarray:
         raise ValueError(f"N must be at most 1000, got {text!r}")
     return np.geomspace(lo, hi, n) if lo > 0 else np.linspace(lo, hi, n)
 
-
-def joint_stiffness_of(setup: DynamicSetup, beta: float) -> float:
-    return float(cf.joint_stiffness(beta, setup.gantry.EI, setup.gantry.length))

@@ -110,10 +110,15 @@ def simulation_text(res) -> str:
 def sweep_text(sweep) -> str:
     lines = ["beta        settling [ms]  peak e_F [um]  peak M [N*m]  peak dF_By [N]  peak sync [um]"]
     for r in sweep.rows:
+        if not r["stable"]:
+            lines.append(f"{r['beta']:<10.4g}  UNSTABLE closed loop")
+            continue
         st = r["settling_time_s"]
         st_text = "not settled" if st is None else f"{st * 1e3:.2f}"
         dF = r["peak_driving_force_difference_N"]
         lines.append(f"{r['beta']:<10.4g}  {st_text:<13}  {r['peak_head_error_m'] * 1e6:<13.2f}  "
                      f"{r['peak_joint_moment_Nm']:<12.1f}  {'-' if math.isnan(dF) else f'{dF:.1f}':<14}  "
                      f"{r['peak_sync_error_m'] * 1e6:.2f}")
+    for n in sweep.notes:
+        lines.append(f"note: {n}")
     return "\n".join(lines)

@@ -125,7 +125,13 @@ def sweep_figure(sweep: SweepResult, title: str = "", settling_limit: float | No
     ax[0].set_ylabel("peak |e_F| [µm]")
     st = sweep.column("settling_time_s")
     ax[1].plot(b, st * MS, "o-", color="k", label=f"into ±{sweep.setup.settling_band * UM:g} µm")
-    bad = ~np.isfinite(st)
+    bad = ~np.isfinite(st) & (sweep.column("stable") > 0)
+    unstable = sweep.column("stable") == 0
+    if unstable.any():
+        for a in ax:
+            for bu in b[unstable]:
+                a.axvline(bu, color="C3", alpha=0.3, lw=2)
+        ax[0].plot([], [], color="C3", alpha=0.3, lw=2, label="closed loop unstable")
     if bad.any():
         top = np.nanmax(st * MS) if np.isfinite(st).any() else 1.0
         ax[1].plot(b[bad], np.full(bad.sum(), top * 1.05), "x", color="C3", label="did not settle")
