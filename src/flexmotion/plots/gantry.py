@@ -292,9 +292,10 @@ def design_bounds_figure(gantry: Gantry, requirements: Requirements,
             v = bound.value
             if v is None or not np.isfinite(v) or v <= 0:
                 continue
+            if bname not in _BOUND_PANEL:
+                continue     # the settling bound has its own figure (settling_bound_figure)
             off = "" if beta[0] <= v <= beta[-1] else " (off scale)"
-            targets = [axes[_BOUND_PANEL[bname]]] if bname in _BOUND_PANEL else axes
-            for ax in targets:
+            for ax in [axes[_BOUND_PANEL[bname]]]:
                 ax.axvline(v, color=colour, ls=style, lw=1.4, label=rf"{wname}: $\beta$ = {v:.3g}{off}")
 
     axes[0].set_xscale("log")
