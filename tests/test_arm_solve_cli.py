@@ -145,6 +145,9 @@ BAD = [
     (dict(set={"move.end": "[2.0, 0.8]"}), "move", "out of reach"),
     (dict(set={"move.start": "[-0.3, 0.3]", "move.end": "[0.3, -0.3]"}), "move", "singular"),  # through the base
     (dict(remove=["move"]), "move", "required"),
+    (dict(set={"move.dt": "0.05"}), "move", "dt: 0.05 s is too coarse"),
+    (dict(remove=["move.elbow_guess"], append="[[links]]\nlength = 0.3\narea = 1e-4\nsecond_moment = 1e-10\n"
+          "density = 7800.0\nmodulus = 2.1e11\n"), "links", "redundant arms are not supported"),
     (dict(remove=["ocp"]), "ocp", "required"),
 ]
 
@@ -156,6 +159,64 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, edits, n
     out = tmp_path / "o"
     rc, so, se = run(["arm", "solve", cfg, "--out", out], capsys)
     assert_bad_input(rc, so, se, names=name, problem=problem, out_dir=out)
+
+
+def test_unconverged_with_verification_on_skips_it_and_exits_3(tmp_path, capsys):
+    """The paper's two legs from λ = 0 overflow: no simulation of a non-solution, exit 3,
+    outputs written and marked."""
+    cfg = edit_toml(EXAMPLE, tmp_path, set={"links.0.elements": "4", "links.1.elements": "4"},
+                    append="shooting = { legs = 2, continuation = false }\n")
+    rc, out, err = run(["arm", "solve", cfg, "--method", "shooting", "--out", tmp_path / "o", "--no-figures",
+                        "--quiet"], capsys)
+    assert rc == 3 and "Traceback" not in err and len(err.splitlines()) == 1
+    s = strict_json((tmp_path / "o" / "summary.json").read_text())
+    assert s["converged"] is False and "verification" not in s
+
+
+def test_a_failed_verification_keeps_the_solution_and_says_so(tmp_path, capsys, monkeypatch):
+    from flexmotion.arm import verify
+    from flexmotion.arm.simulate import SimulationError
+
+    def fail(*args, **kwargs):
+        raise SimulationError("CVODES gave up (CV_TOO_MUCH_WORK)")
+    monkeypatch.setattr(verify, "verify_feedforward", fail)
+    cfg = config(tmp_path)
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures", "--quiet"], capsys)
+    errors = [ln for ln in err.splitlines() if not ln.startswith("flexmotion: warning:")]
+    assert rc == 1 and "Traceback" not in err and len(errors) == 1 and "verification" in errors[0]
+    s = strict_json((tmp_path / "o" / "summary.json").read_text())
+    assert s["converged"] is True and "CV_TOO_MUCH_WORK" in s["verification"]["failed"]
+    assert (tmp_path / "o" / "trajectory.csv").exists()
+
+
+def test_the_output_grid_ends_at_the_horizon_when_dt_does_not_divide_it(tmp_path, capsys):
+    cfg = config(tmp_path, set={"move.dt": "0.007"})
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures", "--no-verify", "--quiet"],
+                       capsys)
+    assert rc == 0, err
+    _, data = read(tmp_path / "o" / "trajectory.csv")
+    t = data[:, 0]
+    assert t[-1] == pytest.approx(1.1, abs=1e-12)
+    assert np.ptp(np.diff(t)) < 1e-9 and np.diff(t)[0] <= 0.007      # even, at most dt (12-digit CSV)
+
+
+def test_without_an_elbow_guess_a_bent_arm_starts_the_ik(tmp_path, capsys):
+    cfg = config(tmp_path, remove=["move.elbow_guess"])
+    rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures", "--no-verify", "--quiet"],
+                       capsys)
+    assert rc == 0, err
+
+
+def test_rigid_torques_follow_the_configured_path_shape(tmp_path, capsys):
+    """A polyline's rigid torques differ from the straight line's (and stop at the corner)."""
+    line = config(tmp_path, name="line.toml")
+    poly = config(tmp_path, name="poly.toml", add={"move": 'shape = "polyline"\nvia = [[1.0, 0.55]]'})
+    for cfg, name in ((line, "l.csv"), (poly, "p.csv")):
+        rc, out, err = run(["arm", "rigid-torques", cfg, "--out", tmp_path / name], capsys)
+        assert rc == 0, err
+    _, a = read(tmp_path / "l.csv")
+    _, b = read(tmp_path / "p.csv")
+    assert a.shape == b.shape and np.abs(a[:, 1:] - b[:, 1:]).max() > 0.1
 
 
 def test_out_that_is_a_file_is_refused(tmp_path, capsys):

@@ -170,6 +170,21 @@ def test_clamped_joints_are_the_limit_of_stiff_ones(gantry):
         assert d[-1] < 1e-5, key
 
 
+def test_rigid_joint_is_the_limit_of_a_stiff_translational_joint(gantry):
+    """A translational joint spring k_t between beam end and carriage (two more DOFs) approaches
+    the rigid joint at the rate 1/k_t (its compliance against the rest), fitted over 1e10 ... 1e12
+    N/m to 2 %."""
+    rigid = simulate(make_setup(gantry, BALL_SCREW), 0.95)
+    ks = np.array([1e10, 1e11, 1e12])
+    runs = [simulate(make_setup(gantry, BALL_SCREW, options=DynamicsOptions(joint_translational_stiffness=k)), 0.95)
+            for k in ks]
+    assert runs[0].n_states == rigid.n_states + 4
+    for key in ("head_error_m", "joint_moment1_Nm", "joint_force1_N"):
+        ref = rigid.histories[key]
+        d = [np.max(np.abs(r.histories[key] - ref)) / np.max(np.abs(ref)) for r in runs]
+        assert abs(np.polyfit(np.log(ks), np.log(d), 1)[0] + 1) < 0.02, key
+
+
 def test_direct_drive_is_the_limit_of_a_stiff_light_screw(gantry):
     """A ball screw 10⁴× stiffer than the example's with a rotor 300× lighter moves as a linear
     motor on a carriage carrying the rotor's reflected mass: the head error and the synchronous

@@ -189,10 +189,8 @@ def _solver_failed(summary):
 
 
 def desired_path(mv):
-    """x̄(t) of [move]: the straight line with the cycloidal profile, Eqs. (4.1)–(4.4). The one
-    place to change when [move] gets other path kinds (trajectory.PolylinePath, SplinePath)."""
-    from flexmotion.arm.trajectory import StraightPath
-    return StraightPath(mv.start, mv.end, mv.t0, mv.duration)
+    """x̄(t) of [move]: a line, polyline or spline (flexmotion.io.arm_config.MoveConfig.path)."""
+    return mv.path()
 
 
 def rigid_case(model, mv, t):
@@ -201,7 +199,7 @@ def rigid_case(model, mv, t):
     from flexmotion.arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques
     x, xd, xdd = desired_path(mv)(t)
     try:
-        q, qd, qdd = rigid_joint_trajectory(model, t, x, xd, xdd, mv.elbow_guess or [0.0] * model.n_joints)
+        q, qd, qdd = rigid_joint_trajectory(model, t, x, xd, xdd, mv.ik_guess(model.n_joints))
     except ReachError as exc:
         raise InputError(f"move: {exc}") from None
     return x, q, qd, qdd, rigid_torques(model, q, qd, qdd)

@@ -291,7 +291,7 @@ def _positive_option(value, name: str) -> float | None:
 @click.option("--out", "out_file", required=True, help="CSV to write: t, tau1..tauN")
 def rigid_torques_cmd(file, out_file):
     """Rigid-model inverse-dynamics torques for the file's [move] (Eqs. 3.1, 4.1-4.4)."""
-    from .arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques, straight_line
+    from .arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques
     from .io.writers import write_csv
 
     target = Path(out_file)
@@ -301,9 +301,9 @@ def rigid_torques_cmd(file, out_file):
     if cfg.move is None:
         raise InputError(f"{file}: move: required for rigid-torques")
     mv = cfg.move
-    t = np.arange(0.0, mv.t0 + mv.duration + mv.t_after + 0.5 * mv.dt, mv.dt)
-    x, xd, xdd = straight_line(t, mv.start, mv.end, mv.t0, mv.duration)
-    guess = mv.elbow_guess or [0.0] * model.n_joints
+    t = mv.output_grid()
+    x, xd, xdd = mv.path()(t)
+    guess = mv.ik_guess(model.n_joints)
     try:
         q, qd, qdd = rigid_joint_trajectory(model, t, x, xd, xdd, guess)
     except ReachError as exc:
@@ -351,7 +351,7 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
         q0_r = list(cfg.model.q0)
     elif cfg.move is not None:
         try:
-            q0_r = rigid_ik(model, cfg.move.start, cfg.move.elbow_guess or [0.0] * model.n_joints).tolist()
+            q0_r = rigid_ik(model, cfg.move.start, cfg.move.ik_guess(model.n_joints)).tolist()
         except ReachError as exc:
             raise InputError(f"{file}: move.start: {exc}") from None
     else:
@@ -384,8 +384,8 @@ class Unconverged(Exception):
 @click.option("--quiet", is_flag=True, help="no progress messages")
 def solve(file, method, out_dir, no_verify, no_figures, quiet):
     """Optimal joint trajectories and feed-forward torques for the file's [move] (Kim & Lee Sec. 3)."""
-    from .arm.simulate import SimulationError
-    from .arm.solve import solve as run
+    from .arm.shooting import ShootingCostError
+    from .arm.solve import RedundantArmError, solve as run
     from .arm.trajectory import ReachError
     from .io.writers import OutputFolder, dumps, write_csv
 
@@ -400,8 +400,10 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
                   progress=None if quiet else (lambda message: click.echo(message, err=True)))
     except ReachError as exc:
         raise InputError(f"{file}: move: {exc}") from None
-    except SimulationError as exc:
-        raise SolverError(f"verification simulation: {exc}") from None
+    except RedundantArmError as exc:
+        raise InputError(f"{file}: links: {exc}") from None
+    except ShootingCostError as exc:
+        raise SolverError(f"shooting: {exc}") from None
     sol = res.solution
     summary = res.summary()
     head, data = res.columns()
@@ -420,12 +422,15 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
     click.echo(line)
     for w in summary["warnings"]:
         click.echo(f"flexmotion: warning: {w}", err=True)
-    if v:
+    if v and "failed" not in v:
         o, n = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
         click.echo(f"open-loop simulation, tip error during the move: optimised max {o['tip_error_max_m'] * 1e6:.2f} um "
                    f"(rms {o['tip_error_rms_m'] * 1e6:.2f}), non-optimised max {n['tip_error_max_m'] * 1e6:.2f} um "
                    f"(rms {n['tip_error_rms_m'] * 1e6:.2f})")
     click.echo(f"wrote {out / 'trajectory.csv'} and summary.json")
+    if res.verification_error is not None:
+        raise SolverError(f"verification: the forward simulation failed ({res.verification_error}); "
+                          f"the solution is in {out}, its summary says verification failed")
     if not sol.converged:
         raise Unconverged(f"{sol.method} did not converge: {sol.status}, residual {sol.residual:.3e} "
                           f"after {sol.iterations} iterations; outputs in {out} are marked unconverged")

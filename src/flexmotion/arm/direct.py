@@ -1,6 +1,7 @@
 """The ``direct`` method: Hermite–Simpson collocation solved by a Gauss–Newton SQP.
 
-Transcription. The horizon is cut into K equal intervals of length h. The states X_k and the
+Transcription. The horizon is cut into K intervals h_k, even within each piece between the
+path's breaks (``grid``). The states X_k and the
 controls U_k (u = Δq̈_r, continuous and linear between nodes) at the K+1 nodes are the unknowns.
 On each interval the state is the cubic through (X_k, f_k) and (X_k+1, f_k+1) (f = ẋ of
 (3.9)); its midpoint value x_m = (X_k + X_k+1)/2 + h/8 (f_k − f_k+1) must satisfy the
@@ -64,7 +65,7 @@ def _interpreted(fn: ca.Function):
 class DirectSolver:
     """Build once, solve many times: ``DirectSolver(ocp, step).solve()``.
 
-    ``step``: the largest interval length [s]; the horizon is divided evenly."""
+    ``step``: the largest interval length [s]; see ``grid`` for the nodes."""
 
     def __init__(self, ocp: ArmOCP, step: float = 5e-3, compiled: bool = False):
         t0 = time.perf_counter()
@@ -236,7 +237,7 @@ class DirectSolver:
         """Gauss–Newton SQP from ``guess`` (z; default the rigid-IK trajectory: Δq_r = q_e = 0,
         u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and either the stationarity
         |∇J + Cᵀν|∞ ≤ tol·(1 + max(|∇J|∞, |Cᵀν|∞)) or the last step was below 1e-10·(1 + |z|∞)
-        (the stationarity residual has reached its rounding floor)."""
+        with a full step (the stationarity residual has reached its rounding floor)."""
         t0 = time.perf_counter()
         z = np.zeros(self.nz) if guess is None else np.array(guess, float)
         status, mu, nu_mult = "iteration limit", 0.0, None
@@ -292,7 +293,7 @@ class DirectSolver:
                 status = "line search failed"
                 break
             z = z + alpha * dz
-            step = alpha * np.abs(dz).max()
+            step = np.abs(dz).max() if alpha == 1.0 else np.inf   # a damped step proves nothing
         solve_s = time.perf_counter() - t0
         residual = max(primal * tol / c_tol, dual)
         return self._solution(z, status, iterations, residual, solve_s)

@@ -196,10 +196,13 @@ def interpolate(ocp: ArmOCP, sol: OCPSolution, t) -> tuple[np.ndarray, np.ndarra
 def cost_of(ocp: ArmOCP, t, x, u, p=None) -> float:
     """J of (3.6) by composite Simpson's rule on a uniform grid with an even number of steps
     (trapezoid otherwise)."""
+    t = np.asarray(t, float)
+    h = (t[-1] - t[0]) / (len(t) - 1)
+    if np.ptp(np.diff(t)) > 1e-9 * h:
+        raise ValueError("cost_of needs a uniform grid")
     p = ocp.reference(t) if p is None else p
     r = ocp.residual.map(len(t))(np.asarray(x).T, np.asarray(u).T, p.T).full()
     L = 0.5 * np.sum(r * r, axis=0)
-    h = (t[-1] - t[0]) / (len(t) - 1)
     if (len(t) - 1) % 2 == 0:
         w = np.ones(len(t))
         w[1:-1:2], w[2:-1:2] = 4, 2

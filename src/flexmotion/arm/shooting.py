@@ -42,6 +42,7 @@ import time
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from .ocp import ArmOCP, OCPSolution, cost_of
 
@@ -139,6 +140,14 @@ def _grid_multiple(ocp, max_q: int = 2000) -> int | None:
     return None
 
 
+MAX_LEGS = 200          # the dense Newton matrix is (2·nx·legs)²: 4800² for the paper's arm
+MAX_STEPS = 200_000     # RK4 steps over the horizon (each a reference point and a sensitivity step)
+
+
+class ShootingCostError(ValueError):
+    """The problem's time scales would need more legs or steps than shooting can afford."""
+
+
 class ShootingSolver:
     """Build once, solve many times: ``ShootingSolver(ocp, step=None, legs=None).solve()``.
 
@@ -192,6 +201,11 @@ class ShootingSolver:
         fits = [n for n in range(n0, 2 * n0 + 2) if (K * n) % 2 == 0 and q and (K * n) % q == 0]
         self.grid_aligned = bool(fits)
         n = fits[0] if fits else n0 + (K * n0) % 2   # an even total for Simpson's rule
+        if K > MAX_LEGS or K * n > MAX_STEPS:
+            raise ShootingCostError(
+                f"the Hamiltonian's rates (growth {self.growth_rate:.3g}/s, largest {self.mu_max:.3g}/s) need "
+                f"{K} legs and {K * n} RK4 steps (limits {MAX_LEGS} and {MAX_STEPS}): too costly for "
+                "shooting; use the direct method or lighter weights")
         self.n_steps = n                                       # RK4 steps per leg
         self.h = h = T / (K * n)
         self.m = m = K // 2                                    # the match node t_m
@@ -379,11 +393,14 @@ class ShootingSolver:
             cs = np.abs(Jw).max(axis=0)
             cs[cs == 0] = 1.0
             with np.errstate(all="ignore"):
-                cond = float(np.linalg.cond(Jw / cs))
-                try:
-                    dw = -np.linalg.solve(Jw / cs, Ds) / cs
-                except np.linalg.LinAlgError:
-                    dw = np.full_like(w, np.nan)
+                A = Jw / cs
+                try:                   # one LU for the step and the (1-norm) condition estimate
+                    lu, piv = scipy.linalg.lu_factor(A, check_finite=True)
+                    rcond, _ = scipy.linalg.lapack.dgecon(lu, np.abs(A).sum(axis=0).max(), norm="1")
+                    cond = 1.0 / rcond if rcond > 0 else np.inf
+                    dw = -scipy.linalg.lu_solve((lu, piv), Ds) / cs
+                except (np.linalg.LinAlgError, ValueError):
+                    cond, dw = np.inf, np.full_like(w, np.nan)
             if not np.all(np.isfinite(dw)):
                 status = "stalled: the Newton matrix is singular"
                 break

@@ -23,12 +23,19 @@ DEFLECTION_LIMIT = 0.05     # of the link length: a warning beyond it (docs/arm_
 STEP_RESOLUTION = 2.0       # h·ω_max of the stiffest kept mode (with the path's breaks on nodes)
 
 
+class RedundantArmError(ValueError):
+    """More joints than the tip path's two coordinates: q_r*(t) of (3.1) is not unique."""
+
+
 def build_problem(cfg, model: ArmModel) -> ArmOCP:
     """The ArmOCP of an ArmConfig with [move] and [ocp]: horizon [0, t0 + duration + t_after]."""
     mv = cfg.move
     weights = cfg.ocp.weights(model.n_joints, mv.t_end)
-    guess = mv.elbow_guess or [0.0] * model.n_joints
-    return ArmOCP(model, mv.path(), weights, 0.0, mv.t_end, guess)
+    if model.n_joints > 2:
+        raise RedundantArmError(
+            f"{model.n_joints} joints: the rigid IK of Eq. (3.1) with phi_r+ = (phi_r^T phi_r)^-1 phi_r^T "
+            "defines q_r*(t) for at most 2 joints of a planar arm; redundant arms are not supported by arm solve")
+    return ArmOCP(model, mv.path(), weights, 0.0, mv.t_end, mv.ik_guess(model.n_joints))
 
 
 def stiffest_mode_rad_s(ocp: ArmOCP) -> float:
@@ -55,6 +62,7 @@ class SolveResult:
     histories: dict                 # the optimised solution on the output grid (ocp.evaluate)
     rigid: dict                     # the rigid-IK joint motion and rigid-model torques, same grid
     verification: dict | None = None
+    verification_error: str | None = None   # why a verification simulation failed
     timings: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
@@ -84,7 +92,9 @@ class SolveResult:
         out["warnings"] = [f"link {i + 1} bends by {r:.1%} of its length: beyond {DEFLECTION_LIMIT:.0%} the "
                            "second-order model loses accuracy (slow the move or stiffen the link)"
                            for i, r in enumerate(ratio) if r > DEFLECTION_LIMIT and sol.converged]
-        if self.verification is not None:
+        if self.verification_error is not None:
+            out["verification"] = {"failed": self.verification_error}
+        elif self.verification is not None:
             out["verification"] = {case: {loop: figs.to_dict() for loop, (figs, _) in runs.items()}
                                    for case, runs in self.verification.items()}
         return out
@@ -159,13 +169,13 @@ def run_solver(solver, method: str, options) -> OCPSolution:
 
 def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, progress=None) -> SolveResult:
     """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method;
-    ``progress(message)`` is told what each stage is doing."""
+    ``progress(message)`` is told what each stage is doing. The verification runs only on a
+    converged solution; if a simulation fails, ``result.verification_error`` says why."""
     method = method or cfg.ocp.method
     options = getattr(cfg.ocp, method)
     say = progress or (lambda message: None)
     mv = cfg.move
-    t = np.arange(0.0, mv.t_end + 0.5 * mv.dt, mv.dt)            # the output grid
-    t[-1] = min(t[-1], mv.t_end)
+    t = mv.output_grid()
     t_start = time.perf_counter()
     ocp = build_problem(cfg, model)
     p = ocp.reference(t)            # the rigid IK on the output grid: an unreachable path fails here
@@ -182,10 +192,15 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
     q_r, qd_r, qdd_r = p[:, :N], p[:, N:2 * N], p[:, 2 * N:3 * N]
     rigid = {"t": t, "q": q_r, "qd": qd_r, "qdd": qdd_r, "tau": rigid_torques(model, q_r, qd_r, qdd_r)}
     result = SolveResult(ocp, sol, H, rigid, timings={"problem": t_problem})
-    if verify:
+    finite = all(np.all(np.isfinite(H[k])) for k in ("q", "qd", "tau"))
+    if verify and sol.converged and finite:
+        from .simulate import SimulationError
         say("verifying: forward simulations of the optimised and the rigid-model torques")
         t0 = time.perf_counter()
-        result.verification = verify_solution(cfg, model, result)
+        try:
+            result.verification = verify_solution(cfg, model, result)
+        except SimulationError as exc:
+            result.verification_error = str(exc)
         result.timings["verification"] = time.perf_counter() - t0
     return result
 
@@ -201,7 +216,7 @@ def verify_solution(cfg, model: ArmModel, result: SolveResult) -> dict:
     t_end = result.ocp.t_end + vc.t_settle
     kw = {k: v for k, v in (("bandwidth_hz", vc.pd_bandwidth_hz), ("damping", vc.pd_damping)) if v is not None}
     gains = pd_gains(model, H["q"][0, :N], **kw)
-    common = dict(t_end=t_end, dt_out=cfg.move.dt, gains=gains)
+    common = dict(t_end=t_end, dt_out=float(H["t"][1] - H["t"][0]), gains=gains)
     return {
         "optimised": verify_feedforward(model, H["t"], H["tau"], H["q"][:, :N], H["qd"][:, :N], desired,
                                         path.t0, path.tf, qe0=H["q"][0, N:], **common),

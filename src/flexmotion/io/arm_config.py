@@ -84,6 +84,9 @@ class MoveConfig(Strict):
             raise ValueError("via: a line has no via points (use shape = \"polyline\" or \"spline\")")
         if self.shape != "line" and not self.via:
             raise ValueError(f"via: shape = \"{self.shape}\" needs at least one via point")
+        if self.dt > self.duration / 20:
+            raise ValueError(f"dt: {self.dt:g} s is too coarse for a {self.duration:g} s move "
+                             f"(at most duration/20 = {self.duration / 20:g} s)")
         pts = np.array([self.start, *self.via, self.end])
         if np.any(np.linalg.norm(np.diff(pts, axis=0), axis=1) == 0):
             raise ValueError("via: two consecutive points of the path coincide")
@@ -92,6 +95,17 @@ class MoveConfig(Strict):
     @property
     def t_end(self) -> float:
         return self.t0 + self.duration + self.t_after
+
+    def ik_guess(self, n_joints: int) -> list[float]:
+        """``elbow_guess``, or 0 for the first joint and 0.5 rad for the others: a bent arm
+        (the straight one is singular), picking the branch with positive relative angles."""
+        return list(self.elbow_guess) if self.elbow_guess is not None else [0.0] + [0.5] * (n_joints - 1)
+
+    def output_grid(self) -> np.ndarray:
+        """Uniform samples from 0 to t_end, with the step ``dt`` or just below it so that they
+        divide the horizon evenly [s]."""
+        n = max(1, int(np.ceil(self.t_end / self.dt - 1e-9)))
+        return np.linspace(0.0, self.t_end, n + 1)
 
     def path(self):
         from ..arm.trajectory import PolylinePath, SplinePath, StraightPath
