@@ -141,6 +141,38 @@ def test_command_delay_gives_v_tau_at_cruise(gantry):
         assert h["joint_moment2_Nm"][k] == pytest.approx(Md, abs=abs(Md) / (v * tau) * ROUND_OFF)
 
 
+def test_master_slave_ignores_the_slaves_command(gantry):
+    """Master–slave: axis 2 follows axis 1's measured position, so a delay of axis 2's command
+    (which then only shifts its feed-forward) leaves no mismatch in the cruise, where independent
+    axes are v τ apart."""
+    tau, v = 2e-4, 1.0
+    move = Move(make_profile("trapezoidal", 0.5, v, 40.0), head_xi=XI, t_after=0.02)
+    ms = simulate(make_setup(gantry, DIRECT, move=move, mismatch=Mismatch(command_delay=(0.0, tau)), options=QS,
+                             scheme="master_slave"), 0.95)
+    k = at(ms, 0.4)
+    assert abs(ms.histories["sync_error_m"][k]) < ROUND_OFF
+
+
+def test_motor_feedback_leaves_the_screw_compression(gantry):
+    """With the motor encoder as the only feedback the motor tracks the command and the carriage
+    lags it by the screw's compression: at constant acceleration e_i = −F_i/k_s with F_i the force
+    the screw passes, m_c a + c_v v + the joint force: Eqs. (13)–(14) and the shear pair ∓2M_δ/l of
+    the mismatch the unequal lags make (R₁ ≠ R₂ with the head off centre)."""
+    drive = dataclasses.replace(BALL_SCREW, feedback="motor")
+    res = simulate(make_setup(gantry, drive, move=constant_acceleration_move(A, T, XI), options=QS), 0.95)
+    h = res.histories
+    w_a, P_a = gantry.inertia_loads(A)
+    R = cf.inertial_reactions(XI, 0.95, w_a, P_a, gantry.length)
+    for t in (0.15, 0.19):
+        k = at(res, t)
+        v = A * res.t[k]
+        Md = float(cf.mismatch_moment(0.95, h["e2_m"][k] - h["e1_m"][k], gantry.EI, gantry.length))
+        shear = (-2 * Md / gantry.length, 2 * Md / gantry.length)
+        for i in range(2):
+            F = drive.carriage_mass * A + R[i] + shear[i] + drive.viscous_friction * v
+            assert h[f"e{i + 1}_m"][k] == pytest.approx(-F / drive.stiffness, rel=REL_LOADS)
+
+
 def test_identical_axes_with_the_head_at_midspan_keep_in_sync(gantry):
     setup = make_setup(gantry, BALL_SCREW, move=Move(make_profile("s_curve", 0.49, 2.0, 40.0, 8000.0), head_xi=0.5))
     res = simulate(setup, 0.95)
