@@ -91,3 +91,17 @@ def test_eq24_equals_difference_of_two_carriage_equilibria(beta, accel):
         assert r1.case == r2.case == "i"
         eq24 = float(driving_force_difference(xi, beta, accel / g.gravity, CAR, g.length, g.weights()[1]))
         assert r1.F_By - r2.F_By == pytest.approx(eq24, rel=1e-10, abs=1e-9)
+
+
+@pytest.mark.parametrize("beta", [0.3, 0.95, 4.0])
+@pytest.mark.parametrize("xi", [0.2, 0.5])
+def test_axis_loads_carry_the_mismatch_shear_pair_of_the_fe_model(beta, xi):
+    """With a mismatch δ and no other load the FE supports push with ∓2M_δ/l, which balances
+    the joint moments ∓M_δ; Eqs. (13)–(14) leave the pair out (erratum E9)."""
+    from flexmotion.gantry import fe
+    g = Gantry(GantryBeam(1.2, Section(7.0e5, 30.0)), head_mass=20.0, gravity=0.0)
+    delta = 40e-6
+    ref = fe.beam_model(g.beam, beta, 8, 0.0, delta).static()
+    one, two = g.axis_loads(xi, beta, acceleration=0.0, mismatch=delta)
+    assert one.R_a == pytest.approx(ref.support_force(0.0), rel=1e-9)
+    assert two.R_a == pytest.approx(ref.support_force(g.length), rel=1e-9)

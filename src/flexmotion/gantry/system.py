@@ -53,7 +53,8 @@ class Gantry:
 
         ``mismatch`` is δ_y = g₂ − g₁ [m], Eq. (17), signed: its moment, Eq. (16), enters the
         two joints with opposite signs (−M_δ at joint 1, +M_δ at joint 2 in the sign of
-        Eqs. (11)–(12), as the FE model shows). The torsion M_t of Eq. (15) is shared by the two
+        Eqs. (11)–(12), as the FE model shows), with the end shears −2M_δ/l and +2M_δ/l that
+        balance them, which Eqs. (13)–(14) leave out (erratum E9). The torsion M_t of Eq. (15) is shared by the two
         joints as by a shaft fixed at both ends: (1−ξ)M_t and ξM_t (our assumption; the paper
         does not say how it divides).
         """
@@ -64,9 +65,10 @@ class Gantry:
         M_a1, M_a2 = cf.inertial_joint_moments(xi, beta, w_a, P_a, self.length)
         M_g1, M_g2 = cf.gravity_moments(xi, w_g, P_g, self.length)
         M_d = float(cf.mismatch_moment(beta, mismatch, self.EI, self.length))
+        V_d = 2 * M_d / self.length      # the shear pair that balances the two M_d (erratum E9)
         M_t = cf.torsion_moment(P_g, P_a, self.head_offset_y, self.head_offset_z)
-        return (CarriageLoads(float(R_a1), float(R_g1), float(M_a1) - M_d, float(M_g1), (1 - xi) * M_t),
-                CarriageLoads(float(R_a2), float(R_g2), float(M_a2) + M_d, float(M_g2), xi * M_t))
+        return (CarriageLoads(float(R_a1) - V_d, float(R_g1), float(M_a1) - M_d, float(M_g1), (1 - xi) * M_t),
+                CarriageLoads(float(R_a2) + V_d, float(R_g2), float(M_a2) + M_d, float(M_g2), xi * M_t))
 
     def __post_init__(self) -> None:
         lo, hi = self.travel
