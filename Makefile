@@ -15,6 +15,8 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/flexmotion gantry design examples/gantry_chip_mounter.toml --out out/gantry_chip_mounter
+	$(BIN)/flexmotion gantry simulate examples/gantry_chip_mounter.toml --out out/gantry_chip_mounter/simulate
+	$(BIN)/flexmotion gantry sweep examples/gantry_chip_mounter.toml --beta 0.1:10:20 --out out/gantry_chip_mounter/sweep --quiet
 	mkdir -p out/arm_paper
 	$(BIN)/flexmotion arm rigid-torques examples/arm_paper.toml --out out/arm_paper/torques.csv
 	$(BIN)/flexmotion arm simulate examples/arm_paper.toml --torques out/arm_paper/torques.csv --out out/arm_paper
@@ -26,6 +28,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gantry.py
+	$(BIN)/python benchmarks/gantry_dynamics.py
 	$(BIN)/python benchmarks/arm_ocp.py
 
 clean:
