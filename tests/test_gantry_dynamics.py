@@ -338,3 +338,20 @@ def test_moving_head_follows_eq5_along_its_path(gantry):
     assert res.n_grid > 10 and max(errs) < 1e-3
     scale = np.max(np.abs(fine.head_error))
     assert np.max(np.abs(fine.head_error - res.head_error)) < 5e-4 * scale
+
+
+def test_feedforward_preview_makes_the_delay_vanish_from_the_tracking(gantry):
+    """The planned feed-forward is known in advance: issued delay_samples early it arrives on
+    time, and a drive with one sample of computation delay tracks a smooth (cycloidal) move as
+    the drive without delay does, far better than with the feed-forward delayed too."""
+    move = Move(make_profile("cycloidal", 0.3, 2.0, 20.0), head_xi=0.5, t_after=0.02)
+
+    def peak_tracking(delay, preview):
+        setup = make_setup(gantry, DIRECT, move=move, options=QS)
+        setup = dataclasses.replace(setup, servo=dataclasses.replace(setup.servo, delay_samples=delay,
+                                                                     feedforward_preview=preview))
+        h = simulate(setup, 0.95).histories
+        return max(np.abs(h["e1_m"]).max(), np.abs(h["e2_m"]).max())
+    none, late, early = peak_tracking(0, True), peak_tracking(1, False), peak_tracking(1, True)
+    assert early < 0.6 * late                                # measured 1.76e-7 against 3.28e-7 m
+    assert early == pytest.approx(none, rel=0.05)             # and 1.72e-7 m without the delay

@@ -698,7 +698,12 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
     W = np.zeros((K, 8))
     W[:, 0], W[:, 1] = prep.r[0][0], prep.r[1][0]
     W[:, 2], W[:, 3] = mm.encoder_offset
-    W[:, 4:6] = _feedforward(prep, beta)
+    ff = _feedforward(prep, beta)
+    W[:, 4:6] = ff
+    W_rest = W[0].copy()                  # the inputs at rest, for the starting equilibrium
+    dl = setup.servo.delay_samples if setup.servo.feedforward_preview else 0
+    if dl:      # the planned u_ff is known ahead: issued dl samples early, it acts when planned
+        W[:, 4:6] = np.vstack([ff[dl:], np.repeat(ff[-1:], dl, axis=0)])
     W[:, 6], W[:, 7] = mm.load_force
     # head position → grid cell and weight
     if len(loops) == 1:
@@ -716,7 +721,7 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
         return ((1 - s) * loops[j].A + s * loops[j + 1].A, (1 - s) * loops[j].B + s * loops[j + 1].B)
 
     A0, B0 = mats(0)
-    X = np.linalg.solve(np.eye(nX) - A0, B0 @ W[0])          # the servo's equilibrium at rest
+    X = np.linalg.solve(np.eye(nX) - A0, B0 @ W_rest)        # the servo's equilibrium at rest
     Xs = np.empty((K, nX))
     coulomb = d.coulomb_friction > 0 or d.lm_friction
     if coulomb:
@@ -786,7 +791,9 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
     after = prep.t >= setup.t_command_end
     peaks = []
     if after.sum() >= 16:
-        peaks = spectrum_peaks(hist["head_error_m"][after], prep.dt, n_peaks=3, f_min=5.0)
+        # below ~4 cycles in the window a peak is the decay of the non-oscillatory servo poles
+        window = float(prep.t[after][-1] - prep.t[after][0])
+        peaks = spectrum_peaks(hist["head_error_m"][after], prep.dt, n_peaks=3, f_min=max(5.0, 4.0 / window))
     xi_end = float(prep.xi[-1])
     fe_f = fe.frequencies(g.beam, beta, g.head_mass, xi_end, 3, setup.options.modal_elements).tolist()
     j_end = int(cell[-1]) + (1 if len(loops) > 1 and wgt[-1] > 0.5 else 0)

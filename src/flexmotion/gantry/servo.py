@@ -77,6 +77,7 @@ class ServoDesign:
     acceleration_feedforward: float = 1.0   # fraction of the model feed-forward force
     velocity_feedforward: float = 1.0       # fraction of the viscous-friction compensation
     friction_feedforward: float = 0.0       # fraction of the Coulomb-friction compensation
+    feedforward_preview: bool = True        # issue u_ff delay_samples early, so it acts on time
 
     def __post_init__(self):
         if self.scheme not in SCHEMES:

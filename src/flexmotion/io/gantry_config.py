@@ -208,6 +208,8 @@ class ServoConfig(Strict):
     acceleration_feedforward: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 1.0
     velocity_feedforward: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 1.0
     friction_feedforward: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 0.0
+    feedforward_preview: bool = Field(True, description="issue the planned feed-forward delay_samples early "
+                                                       "(it is known in advance), so it acts on time")
 
     @model_validator(mode="after")
     def _gains(self):
@@ -363,7 +365,7 @@ class GantryConfig(Strict):
             gains = PIDGains(sv.kp, sv.ki, sv.kd)
         servo = ServoDesign((gains, gains), sv.sample_rate_hz, sv.scheme, sv.coupling_gain or 0.0,
                             sv.derivative_filter_hz, sv.delay_samples, sv.acceleration_feedforward,
-                            sv.velocity_feedforward, sv.friction_feedforward)
+                            sv.velocity_feedforward, sv.friction_feedforward, sv.feedforward_preview)
         mv = self.move
         y = make_profile(mv.profile, mv.distance, mv.max_velocity, mv.max_acceleration, mv.jerk)
         x = None
