@@ -259,6 +259,7 @@ BAD = [
     (dict(set={"servo.derivative_filter_hz": "6000.0"}), ("servo", "derivative_filter_hz"), "Nyquist"),
     (dict(set={"servo.delay_samples": "1.0"}), "servo.delay_samples", "valid integer"),
     (dict(set={"servo.delay_samples": "-1"}), "servo.delay_samples", "greater than or equal to 0"),
+    (dict(set={"servo.feedforward_preview": '"yes"'}), "servo.feedforward_preview", "valid boolean"),
     (dict(set={"servo.scheme": '"gantry"'}), "servo.scheme", "Input should be"),
     (dict(set={"servo.scheme": '"cross_coupled"'}), ("servo", "coupling_gain"), "coupling_gain is required"),
     (dict(add={"servo": "coupling_gain = 0.5"}), ("servo", "coupling_gain"), "only used by the cross_coupled"),
