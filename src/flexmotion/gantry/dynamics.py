@@ -587,7 +587,8 @@ class SimulationResult:
         t_end = self.setup.t_command_end
         during = self.t <= t_end
         out = {
-            "beta": self.beta,
+            "beta": self.beta,                       # null in JSON when clamped (inf)
+            "clamped": bool(math.isinf(self.beta)),
             "joint_stiffness_Nm_rad": float(cf.joint_stiffness(self.beta, self.setup.gantry.EI,
                                                                self.setup.gantry.length)),
             "peak_head_error_m": self.peak("head_error_m"),
@@ -601,7 +602,7 @@ class SimulationResult:
             "peak_sync_error_m": self.peak("sync_error_m"),
             "peak_tracking_error_m": [self.peak("e1_m"), self.peak("e2_m")],
             "peak_actuator_force_N": [self.peak("actuator_force1_N"), self.peak("actuator_force2_N")],
-            "peak_drive_force_difference_N": self.peak("drive_force_difference_N"),
+            "peak_actuator_force_difference_N": self.peak("drive_force_difference_N"),
             "command_end_s": t_end,
             "closed_loop_modes": self.modes[:6],
             "fe_frequencies_hz": self.fe_frequencies_hz,
@@ -693,7 +694,7 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
         if not rho < 1.0:
             raise DynamicsError(
                 f"the closed loop is unstable at beta = {beta:.4g} (head at {prep.f_grid[k]:.4g} m): spectral "
-                f"radius {rho:.6f} >= 1; lower the servo bandwidth, raise the derivative filter or the damping")
+                f"radius {rho:.6f} >= 1; lower the servo bandwidth, raise the sample rate or stiffen the drive")
     K = prep.t.size
     W = np.zeros((K, 8))
     W[:, 0], W[:, 1] = prep.r[0][0], prep.r[1][0]

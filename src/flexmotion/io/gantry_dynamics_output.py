@@ -93,7 +93,10 @@ def simulation_text(res) -> str:
              f"  peak head error {s['peak_head_error_m'] * 1e6:.2f} um "
              f"(after the move {s['peak_head_error_after_move_m'] * 1e6:.2f} um)",
              ("  settling time into +-%g um: %.2f ms" % (band, st.time * 1e3)) if st.settled else
-             f"  did NOT settle into +-{band:g} um within the {res.setup.move.t_after:g} s window",
+             (f"  did NOT settle into +-{band:g} um: a steady error of {st.final_value * 1e6:.2f} um stays outside the band"
+              if abs(st.final_value) > res.setup.settling_band else
+              f"  did NOT settle into +-{band:g} um early in the {res.setup.move.t_after:g} s window "
+              "(in its last quarter or not at all; lengthen t_after)"),
              f"  peak joint moment {s['peak_joint_moment_Nm']:.1f} N*m, peak synchronous error "
              f"{s['peak_sync_error_m'] * 1e6:.2f} um"]
     if "peak_driving_force_difference_N" in s:

@@ -143,7 +143,7 @@ def sweep_figure(sweep: SweepResult, title: str = "", settling_limit: float | No
     dF = sweep.column("peak_driving_force_difference_N")
     if np.isfinite(dF).any():
         ax[3].plot(b, dF, "o-", label="$F_{By}$, carriage model")
-    ax[3].plot(b, sweep.column("peak_drive_force_difference_N"), "s--", label="drive force (simulated)")
+    ax[3].plot(b, sweep.column("peak_actuator_force_difference_N"), "s--", label="drive force (simulated)")
     ax[3].set_ylabel("peak force difference [N]")
     ax[3].set_xlabel(r"joint stiffness ratio $\beta = kl/6EI$")
     positive = b[b > 0]
