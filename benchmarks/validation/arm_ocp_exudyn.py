@@ -29,7 +29,6 @@ Exit status: 0 with the report; 2 with a one-line message for a missing or malfo
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -44,6 +43,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from arm_exudyn import simulate_exudyn  # noqa: E402
+from flexmotion.io.arm_config import csv_rows, numeric_columns  # noqa: E402
+from flexmotion.io.errors import InputError  # noqa: E402  (one line, exit status 2)
 
 DEFAULT_ELEMENTS = 8          # quadratic elements per link (arm_exudyn.py's converged reference)
 DEFAULT_STEP = 2.5e-4         # s
@@ -51,10 +52,6 @@ REST_TOL = 1e-6               # |dq(0)| [rad/s] and |e(0)| [m] that still count 
 PATH_TOL = 1e-6               # |tipd − straight line of [move]| [m] (the CSV has 12 digits)
 FINE_STEP = 1e-3             # s: evaluation step of the simulated tips (at most)
 AIM_RATIO = 20.0              # issue: optimised tip error during the motion <= 1/20 of non-optimised
-
-
-class InputError(ValueError):
-    """A missing or malformed input: one line, exit status 2."""
 
 
 class RunFailure(RuntimeError):
@@ -74,13 +71,9 @@ def load_config(path):
     """(cfg, model) for a two-link arm with a [move], zero gravity; InputError otherwise."""
     from flexmotion.arm.model import ArmModel
     from flexmotion.io.arm_config import load_arm_config
-    from flexmotion.io.errors import InputError as FMInputError
     if not Path(path).is_file():
         raise InputError(f"{path}: no such file")
-    try:
-        cfg = load_arm_config(path)
-    except FMInputError as exc:
-        raise InputError(str(exc)) from None
+    cfg = load_arm_config(path)
     if cfg.move is None:
         raise InputError(f"{path}: move: required (the desired path)")
     if len(cfg.links) != 2:
@@ -102,17 +95,7 @@ def load_trajectory(path, n_joints, n_modes):
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file (run `flexmotion arm solve ... --out {path.parent}` first)")
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read file ({exc})") from None
-    rows = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1) if r and any(c.strip() for c in r)]
-    if not rows:
-        raise InputError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0][1]]
-    dup = next((h for h in header if header.count(h) > 1), None)
-    if dup is not None:
-        raise InputError(f"{path}: duplicate column {dup!r}")
+    header, body = csv_rows(path)
     N, M = n_joints, n_modes
     groups = {"q": N, "dq": N, "ddq": N, "e": M, "tau": N}
     need = ["t"] + [f"{g}{i + 1}" for g, k in groups.items() for i in range(k)] + ["tip_x", "tip_y", "tipd_x", "tipd_y"]
@@ -126,28 +109,10 @@ def load_trajectory(path, n_joints, n_modes):
             raise InputError(f"{path}: column {h}: the config has only {groups[g]} "
                              f"({'modes' if g == 'e' else 'joints'}); is it the CSV of another config?")
     extra = [h for h in header if h not in need]
-    body = rows[1:]
     if len(body) < 2:
         raise InputError(f"{path}: fewer than two data rows")
-    idx = [header.index(nm) for nm in need]
-    data = np.empty((len(body), len(need)))
-    for k, (line, row) in enumerate(body):
-        if len(row) != len(header):
-            raise InputError(f"{path}: line {line}: {len(row)} fields, expected {len(header)}")
-        for j, c in enumerate(idx):
-            try:
-                v = float(row[c])
-            except ValueError:
-                raise InputError(f"{path}: line {line}, {need[j]}: not a number ({row[c].strip()!r})") from None
-            if not math.isfinite(v):
-                raise InputError(f"{path}: line {line}, {need[j]}: not finite ({row[c].strip()})")
-            data[k, j] = v
-    lines = [n for n, _ in body]
+    data, lines = numeric_columns(path, header, body, need)
     t = data[:, 0]
-    bad = np.nonzero(np.diff(t) <= 0)[0]
-    if bad.size:
-        k = bad[0] + 1
-        raise InputError(f"{path}: line {lines[k]}, t: not increasing ({t[k]:g} after {t[k - 1]:g})")
     if abs(t[0]) > 1e-9:
         raise InputError(f"{path}: line {lines[0]}, t: the grid must start at 0 (got {t[0]:g})")
     out, o = {"t": t, "extra_columns": extra, "path": str(path)}, 1

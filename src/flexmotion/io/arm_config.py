@@ -233,31 +233,28 @@ def load_arm_config(path: str | Path) -> ArmConfig:
         raise InputError(f"{path}: {describe(exc.errors()[0])}") from None
 
 
-def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
-    """t [s] (strictly increasing) and τ [N·m] (n_t, N) from a CSV with columns t, tau1..tauN."""
-    path = Path(path)
+def csv_rows(path: Path, what: str = "file") -> tuple[list[str], list[tuple[int, list[str]]]]:
+    """The header and the numbered non-blank data rows of a CSV file; no duplicate columns."""
     text = read_text(path)
     numbered = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
                 if r and any(c.strip() for c in r)]
     if not numbered:
-        raise InputError(f"{path}: empty torque file")
+        raise InputError(f"{path}: empty {what}")
     header = [h.strip() for h in numbered[0][1]]
     dup = next((h for h in header if header.count(h) > 1), None)
     if dup is not None:
         raise InputError(f"{path}: duplicate column {dup!r}")
-    need = ["t"] + [f"tau{i + 1}" for i in range(n_joints)]
-    for name in need:
-        if name not in header:
-            raise InputError(f"{path}: column {name} is missing (need {', '.join(need)})")
-    extra = [h for h in header if h not in need]
-    if extra:
-        raise InputError(f"{path}: unknown column {extra[0]!r}")
-    idx = [header.index(nm) for nm in need]
-    body = numbered[1:]
+    return header, numbered[1:]
+
+
+def numeric_columns(path: Path, header: list[str], body, need: list[str]) -> tuple[np.ndarray, list[int]]:
+    """The columns ``need`` (the first is t, strictly increasing) of the rows ``body`` as floats
+    (n_rows, len(need)), and the rows' line numbers; one-line errors naming line and column."""
     if not body:
         raise InputError(f"{path}: no data rows")
+    idx = [header.index(nm) for nm in need]
     data = np.empty((len(body), len(need)))
-    lines = np.array([n for n, _ in body])
+    lines = [n for n, _ in body]
     for k, (line, row) in enumerate(body):
         if len(row) != len(header):
             raise InputError(f"{path}: line {line}: {len(row)} fields, expected {len(header)}")
@@ -274,6 +271,21 @@ def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarra
     if bad.size:
         k = bad[0] + 1
         raise InputError(f"{path}: line {lines[k]}, t: not increasing ({t[k]:g} after {t[k - 1]:g})")
-    if t[0] < 0:
+    return data, lines
+
+
+def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """t [s] (strictly increasing) and τ [N·m] (n_t, N) from a CSV with columns t, tau1..tauN."""
+    path = Path(path)
+    header, body = csv_rows(path, "torque file")
+    need = ["t"] + [f"tau{i + 1}" for i in range(n_joints)]
+    for name in need:
+        if name not in header:
+            raise InputError(f"{path}: column {name} is missing (need {', '.join(need)})")
+    extra = [h for h in header if h not in need]
+    if extra:
+        raise InputError(f"{path}: unknown column {extra[0]!r}")
+    data, lines = numeric_columns(path, header, body, need)
+    if data[0, 0] < 0:
         raise InputError(f"{path}: line {lines[0]}, t: must be >= 0")
-    return t, data[:, 1:]
+    return data[:, 0], data[:, 1:]
