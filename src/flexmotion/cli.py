@@ -37,6 +37,14 @@ def _beta(text: str, name: str = "--beta") -> float:
     return v
 
 
+def _out_folder(out_dir: str) -> Path:
+    """--out as a folder (it may not exist yet, but must not be a file)."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    return out
+
+
 def _load(path: str):
     from .io.gantry_config import load_gantry_config
     cfg = load_gantry_config(path)
@@ -67,9 +75,7 @@ def design(file, out_dir, quiet):
     from .io.gantry_report import write_design_outputs
     from .gantry.study import run_design
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    out = _out_folder(out_dir)
     cfg, g, req = _load(file)
     progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
     settling = None
@@ -187,11 +193,6 @@ def _run_dynamics(path: str, fun, *args):
         raise SolverError(f"simulation: {exc}") from None
 
 
-def _out_folder(out_dir: str) -> Path:
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
-    return out
 
 
 @gantry.command("simulate")
@@ -336,9 +337,7 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
     from .io.writers import OutputFolder, dumps, write_csv
     from .plots.arm import simulation_figure
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    out = _out_folder(out_dir)
     cfg, model = _load_arm(file)
     t_s, tau_s = load_torques(torque_file, model.n_joints)
     t_end = _positive_option(t_end, "--t-end") or float(t_s[-1])
@@ -389,9 +388,7 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
     from .arm.trajectory import ReachError
     from .io.writers import OutputFolder, dumps, write_csv
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
+    out = _out_folder(out_dir)
     cfg, model = _load_arm(file)
     if cfg.move is None or cfg.ocp is None:
         raise InputError(f"{file}: {'move' if cfg.move is None else 'ocp'}: required for arm solve")
