@@ -98,15 +98,11 @@ def main():
     # baseline: scipy.signal.dlsim on the same closed loop (linear without Coulomb friction)
     if not (setup.drive.coulomb_friction > 0 or setup.drive.lm_friction) and setup.move.x is None:
         import scipy.signal
-        from flexmotion.gantry.dynamics import _feedforward
+        from flexmotion.gantry.dynamics import loop_inputs
         loops, _ = _loops(prep, beta)
         L = loops[0]
-        W = np.zeros((prep.t.size, 8))
-        W[:, 0], W[:, 1] = prep.r[0][0], prep.r[1][0]
-        W[:, 2], W[:, 3] = s.mismatch.encoder_offset
-        W[:, 4:6] = _feedforward(prep, beta)
-        W[:, 6], W[:, 7] = s.mismatch.load_force
-        X0 = np.linalg.solve(np.eye(L.A.shape[0]) - L.A, L.B @ W[0])
+        W, W_rest = loop_inputs(prep, beta)
+        X0 = np.linalg.solve(np.eye(L.A.shape[0]) - L.A, L.B @ W_rest)
         sys_d = (L.A, L.B, L.Cy, L.Dy, prep.dt)
         t_dl, (_, Y, Xd) = best_of(lambda: scipy.signal.dlsim(sys_d, W, x0=X0), max(1, args.repeat // 2))
         q = np.zeros((Xd.shape[0], prep.n_b))

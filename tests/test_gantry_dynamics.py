@@ -355,3 +355,14 @@ def test_feedforward_preview_makes_the_delay_vanish_from_the_tracking(gantry):
     none, late, early = peak_tracking(0, True), peak_tracking(1, False), peak_tracking(1, True)
     assert early < 0.6 * late                                # measured 1.76e-7 against 3.28e-7 m
     assert early == pytest.approx(none, rel=0.05)             # and 1.72e-7 m without the delay
+
+
+def test_a_constant_load_is_held_from_the_start_and_leaves_the_move_unchanged(gantry):
+    """The run starts in the servo equilibrium that already carries a constant load (the
+    integrators hold it), so by linearity the move's errors are those without it."""
+    move = Move(make_profile("cycloidal", 0.3, 2.0, 20.0), head_xi=0.5, t_after=0.02)
+    runs = [simulate(make_setup(gantry, BALL_SCREW, move=move, options=QS, mismatch=Mismatch(load_force=f)), 0.95)
+            for f in ((0.0, 0.0), (0.0, 100.0))]
+    a, b = (r.histories["head_error_m"] for r in runs)
+    assert np.abs(a - b).max() < 1e-9 * np.abs(a).max() + 1e-15
+    assert abs(runs[1].histories["e2_m"][0]) < 1e-12                 # at rest on the command

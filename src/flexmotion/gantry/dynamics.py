@@ -636,6 +636,26 @@ def _feedforward(prep: Preparation, beta: float) -> np.ndarray:
     return ff
 
 
+def loop_inputs(prep: Preparation, beta: float) -> tuple[np.ndarray, np.ndarray]:
+    """The closed loop's inputs W (n_t, 8) over the time grid (commands r₁, r₂, encoder offsets,
+    feed-forward u_ff, load forces) and W_rest, those at rest, for the starting equilibrium.
+    With ``feedforward_preview`` the planned u_ff is issued delay_samples early, so that it acts
+    when planned (a controller knows its trajectory ahead)."""
+    s = prep.setup
+    mm = s.mismatch
+    W = np.zeros((prep.t.size, 8))
+    W[:, 0], W[:, 1] = prep.r[0][0], prep.r[1][0]
+    W[:, 2], W[:, 3] = mm.encoder_offset
+    ff = _feedforward(prep, beta)
+    W[:, 4:6] = ff
+    W[:, 6], W[:, 7] = mm.load_force
+    W_rest = W[0].copy()
+    dl = s.servo.delay_samples if s.servo.feedforward_preview else 0
+    if dl:
+        W[:, 4:6] = np.vstack([ff[dl:], np.repeat(ff[-1:], dl, axis=0)])
+    return W, W_rest
+
+
 def _loops(prep: Preparation, beta: float) -> tuple[list[ClosedLoop], float]:
     s = prep.setup
     eta = damping_coefficient(s, beta)
@@ -696,16 +716,7 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
                 f"the closed loop is unstable at beta = {beta:.4g} (head at {prep.f_grid[k]:.4g} m): spectral "
                 f"radius {rho:.6f} >= 1; lower the servo bandwidth, raise the sample rate or stiffen the drive")
     K = prep.t.size
-    W = np.zeros((K, 8))
-    W[:, 0], W[:, 1] = prep.r[0][0], prep.r[1][0]
-    W[:, 2], W[:, 3] = mm.encoder_offset
-    ff = _feedforward(prep, beta)
-    W[:, 4:6] = ff
-    W_rest = W[0].copy()                  # the inputs at rest, for the starting equilibrium
-    dl = setup.servo.delay_samples if setup.servo.feedforward_preview else 0
-    if dl:      # the planned u_ff is known ahead: issued dl samples early, it acts when planned
-        W[:, 4:6] = np.vstack([ff[dl:], np.repeat(ff[-1:], dl, axis=0)])
-    W[:, 6], W[:, 7] = mm.load_force
+    W, W_rest = loop_inputs(prep, beta)
     # head position → grid cell and weight
     if len(loops) == 1:
         cell, wgt = np.zeros(K, int), np.zeros(K)
