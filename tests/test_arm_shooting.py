@@ -321,3 +321,26 @@ def test_bad_solver_options(paper, kwargs, word):
 def test_bad_continuation(paper, continuation):
     with pytest.raises(ValueError, match="continuation"):
         paper[1].solve(continuation=continuation)
+
+
+def test_direct_method_converges_to_the_exact_lq_solution_at_fourth_order(model, small):
+    """The direct method (Hermite–Simpson collocation, a different discretisation and solver)
+    against the same exact linear-quadratic solution: the fitted order of its cost error over
+    h = 40, 20, 10 ms is 4 (measured 3.87; the errors 1.7e-4, 6.7e-6, 7.9e-7 stay well above the
+    8.5e-8 nonlinear remainder), and at 10 ms its trajectories match (measured Δq_r 3.2e-6,
+    q_e 6.0e-5, u 1.8e-3 relative; the bounds are about 3 times those)."""
+    ocp, _ = small
+    end = np.add(MOVE.start, EPS * np.subtract(MOVE.end, MOVE.start))
+    J_exact = exact_lq(model, MOVE.start, end, np.array([0.0]))[0]
+    steps = (0.04, 0.02, 0.01)
+    sols = [DirectSolver(ocp, step=h).solve() for h in steps]
+    assert all(s.converged for s in sols)
+    errors = [abs(s.cost / J_exact - 1) for s in sols]
+    rate = np.polyfit(np.log2(steps), np.log2(errors), 1)[0]
+    assert abs(rate - 4) < 0.3, errors
+    s = sols[-1]
+    _, x, u, _ = exact_lq(model, MOVE.start, end, s.t)
+    N, M = ocp.n_joints, ocp.n_elastic
+    assert rel(s.x[:, :N], x[:, :N]) < 1e-5
+    assert rel(s.x[:, N:N + M], x[:, N:N + M]) < 2e-4
+    assert rel(s.u, u) < 5e-3
