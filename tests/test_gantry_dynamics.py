@@ -366,3 +366,13 @@ def test_a_constant_load_is_held_from_the_start_and_leaves_the_move_unchanged(ga
     a, b = (r.histories["head_error_m"] for r in runs)
     assert np.abs(a - b).max() < 1e-9 * np.abs(a).max() + 1e-15
     assert abs(runs[1].histories["e2_m"][0]) < 1e-12                 # at rest on the command
+
+
+def test_an_undamped_beam_is_flagged_for_aliasing(gantry):
+    """With no structural damping the mesh modes above Nyquist fold into the sampled loop's
+    eigenvalues: the run says so rather than listing the aliases as physical modes only."""
+    move = Move(make_profile("cycloidal", 0.05, 1.0, 20.0), head_xi=0.5, t_after=0.02)
+    res = simulate(make_setup(gantry, BALL_SCREW, move=move, options=DynamicsOptions(damping_ratio=0.0)), 0.95)
+    assert any("alias" in n for n in res.notes)
+    res = simulate(make_setup(gantry, BALL_SCREW, move=move, options=QS), 0.95)
+    assert not any("alias" in n for n in res.notes)

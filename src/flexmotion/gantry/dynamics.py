@@ -794,6 +794,10 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
                 + s * (Xs[idx] @ loops[j + 1].Cy.T + W[idx] @ loops[j + 1].Dy.T)
     hist = _histories(prep, loops, beta, Xs, W, Y)
     notes = []
+    if setup.options.damping_ratio < 1e-3:
+        notes.append(f"the beam is (almost) undamped: its mesh modes above the Nyquist frequency "
+                     f"({0.5 / prep.dt:.4g} Hz) alias in the sampled loop, and the closed-loop mode list may "
+                     "show them folded into the band")
     self_locking = False
     if car is not None:
         self_locking = _driving_forces(prep, hist, Y)
