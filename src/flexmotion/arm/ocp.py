@@ -174,8 +174,6 @@ class OCPSolution:
     build_time_s: float = 0.0
     info: dict = field(default_factory=dict)
 
-    def histories(self, ocp: ArmOCP) -> dict:
-        return ocp.evaluate(self.t, self.x, self.u)
 
 
 def interpolate(ocp: ArmOCP, sol: OCPSolution, t) -> tuple[np.ndarray, np.ndarray]:
