@@ -175,7 +175,6 @@ class OCPSolution:
     info: dict = field(default_factory=dict)
 
 
-
 def interpolate(ocp: ArmOCP, sol: OCPSolution, t) -> tuple[np.ndarray, np.ndarray]:
     """States and controls of a solution at times t: x by the cubic Hermite through (x, ẋ) at
     the solution's grid points (exactly the collocation polynomial of the direct method),
