@@ -143,18 +143,53 @@ def test_zero_torque_leaves_the_arm_at_the_start():
     assert fig.residual_vibration_m == pytest.approx(L, rel=1e-9)
 
 
-def test_rigid_torques_drive_a_near_rigid_arm_along_the_path():
-    """E × 10⁶: the rigid inverse dynamics (Eq. (3.1), (2.1)) is the exact feed-forward. Open
-    loop the tip follows the path to a few µm (the O(h²) linear interpolation of the 2 ms
-    torque samples dominates); with the PD loop around the rigid joint trajectory it is held
-    closer still."""
-    arm = ArmModel(stiff_specs(CFG.link_specs()), STIFF)
-    t = np.arange(0.0, TF + MOVE.t_after + 0.5 * MOVE.dt, MOVE.dt)
+def rigid_feedforward_errors(arm, dt):
+    """Tip position and velocity errors [m, m/s] on a common 2 ms output grid, open loop and
+    with the PD loop, under the rigid torques sampled every ``dt`` [s], integrated with the
+    tolerances TIGHT."""
+    t = np.arange(0.0, TF + MOVE.t_after + 0.5 * dt, dt)
     x, xd, xdd = desired(t)
     q, qd, qdd = rigid_joint_trajectory(arm, t, x, xd, xdd, MOVE.elbow_guess)
-    out = verify_feedforward(arm, t, rigid_torques(arm, q, qd, qdd), q, qd, desired, MOVE.t0, TF)
-    for name, pos_m, vel_m_s in (("open_loop", 1e-5, 3e-5), ("pd", 2e-6, 1e-5)):
-        fig, res = out[name]
-        assert res.t[-1] == pytest.approx(TF + MOVE.t_after)
-        assert fig.tip_error_max_m < pos_m and fig.residual_vibration_m < pos_m, (name, fig)
-        assert fig.tip_velocity_error_max_m_s < vel_m_s, (name, fig)
+    out = verify_feedforward(arm, t, rigid_torques(arm, q, qd, qdd), q, qd, desired, MOVE.t0, TF,
+                             t_end=TF + MOVE.t_after, dt_out=0.002, **TIGHT)
+    errors = {}
+    for name, (fig, res) in out.items():
+        pos, vel = desired(res.t)[:2]
+        errors[name] = (fig, res.tip - pos, res.tip_velocity - vel)
+    return errors
+
+
+# The open-loop rigid-body motion is only neutrally stable, so the integrator's error-controlled
+# local errors add up: at the default rtol 1e-8 each run drifts by a few µm, and by a different
+# amount under each BLAS kernel (the step sequence follows round-off): measured 6.2-6.7 µm here
+# under the Haswell, SkylakeX and Prescott kernels and 9.1 µm on an EPYC, against 6.21 µm
+# converged. At rtol 1e-10 the runs of every kernel agree with rtol 1e-11 to < 10 nm, three
+# orders below the interpolation error under test.
+TIGHT = {"rtol": 1e-10, "atol": 1e-12}
+
+
+def test_rigid_torques_drive_a_near_rigid_arm_along_the_path():
+    """E × 10⁶: the rigid inverse dynamics (Eq. (3.1), (2.1)) is the exact feed-forward, so the
+    only error left open loop is that of the linear interpolation between torque samples,
+    O(h²) in the sample step h (the links' compliance, 10⁻⁶ of the real arm's, moves the tip by
+    nanometres). So the error function itself must scale as h²: the tip error at h = 2 ms is
+    four times that at 1 ms at every instant, during the move and after it (the residual
+    vibration), and its h → 0 limit (4 e_1ms − e_2ms)/3, Richardson's extrapolation, vanishes.
+    Budget of |e_2ms − 4 e_1ms|: the O(h⁴) remainder of the interpolation ((2π h/T)² ~ 10⁻⁴ of
+    the error, T = 1 s) plus five times the integrator's < 10 nm: bound 5 % of max |e_2ms|
+    (≈ 0.3 µm; measured 0.2 %). With the PD loop around the rigid joint trajectory the tip is
+    held closer than open loop (measured 11x in position, 4.5x in velocity; bound 2x)."""
+    arm = ArmModel(stiff_specs(CFG.link_specs()), STIFF)
+    coarse, fine = rigid_feedforward_errors(arm, 0.002), rigid_feedforward_errors(arm, 0.001)
+
+    def peak(e):
+        return float(np.max(np.linalg.norm(e, axis=1)))
+
+    for k in (1, 2):                                      # position, velocity
+        e2, e1 = coarse["open_loop"][k], fine["open_loop"][k]
+        assert peak(e2 - 4 * e1) < 0.05 * peak(e2), (k, peak(e2 - 4 * e1), peak(e2))
+    open_fig, pd_fig = coarse["open_loop"][0], coarse["pd"][0]
+    assert open_fig.tip_error_max_m > 0 and open_fig.residual_vibration_m > 0
+    assert pd_fig.tip_error_max_m < 0.5 * open_fig.tip_error_max_m, (pd_fig, open_fig)
+    assert pd_fig.residual_vibration_m < 0.5 * open_fig.residual_vibration_m, (pd_fig, open_fig)
+    assert pd_fig.tip_velocity_error_max_m_s < 0.5 * open_fig.tip_velocity_error_max_m_s, (pd_fig, open_fig)
