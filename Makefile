@@ -5,7 +5,10 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+# the test suite runs on this many cores (pytest-xdist); file order within each worker
+TEST_WORKERS ?= 2
+
+.PHONY: demo test bench fuzz audit clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,7 +27,11 @@ demo: $(STAMP)
 	$(BIN)/flexmotion arm solve examples/arm_precise.toml --out out/arm_precise/solve
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(TEST_WORKERS) -p no:randomly
+
+# the whole suite under several OpenBLAS kernels, 1 and 2 BLAS threads and random orders (tests/README.md)
+audit: $(STAMP)
+	$(BIN)/python tools/audit_suite.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gantry.py

@@ -65,9 +65,12 @@ def test_rigid_part_of_the_equations_is_the_rigid_two_link_arm(foreshortening, g
 
 
 def test_stiff_links_simulate_as_the_rigid_arm():
-    """E → ∞: the forward simulation tends to the rigid arm's (E × 10⁶ here)."""
+    """E → ∞: the forward simulation tends to the rigid arm's (E × 10⁶ here). The links' modes
+    are then at tens of kHz; a heavy modal damping (it acts on the elastic coordinates alone,
+    so the rigid limit is the same) keeps CVODES from resolving their undamped ringing, which
+    took 18 s for the same answer to 1e-8 rad."""
     stiff = [dataclasses.replace(s, modulus=s.modulus * 1e6) for s in (LINK1, LINK2)]
-    arm = ArmModel(stiff)
+    arm = ArmModel(stiff, ArmOptions(damping_ratio=0.9))
     t_s = np.array([0.0, 0.3, 0.6, 1.0])
     tau_s = np.array([[0.0, 0.0], [2.0, -0.5], [-1.0, 0.8], [0.0, 0.0]])
     res = simulate(arm, t_s, tau_s, [0.2, 0.9], 1.0, 0.05, rtol=1e-10, atol=1e-12)
