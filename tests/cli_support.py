@@ -18,8 +18,8 @@ def edit_toml(example: Path, tmp_path: Path, *, set: dict | None = None, remove=
               rename: dict | None = None, append: str = "", name: str = "config.toml") -> Path:
     """A modified copy of ``example`` in ``tmp_path`` (the example itself is not touched).
 
-    Tables are named as the error messages name them: "beam", "model.damping", and "links.0",
-    "links.1" for [[links]] entries in order.
+    Tables are named as the error messages name them: "beam", "model.damping", and "links.1",
+    "links.2" for the [[links]] entries in order (counted from 1).
     set:    {"table.key": "TOML value"} replaces the value of an existing key;
     remove: ["table.key", or "table" for the whole table];
     add:    {"table": "key = value"} inserts a line at the top of a table ("" = top level);
@@ -39,7 +39,7 @@ def edit_toml(example: Path, tmp_path: Path, *, set: dict | None = None, remove=
         if m:
             table = m.group(1)
             if _ARRAY_HEADER.match(line):
-                counts[table] = counts.get(table, -1) + 1
+                counts[table] = counts.get(table, 0) + 1
                 table = f"{table}.{counts[table]}"
             elif table in rename:
                 line = f"[{rename[table]}]"

@@ -1,5 +1,6 @@
 """The gantry TOML schema: the beam given by EI and mass, or by a section and a material, with
-hand formulas for the section properties; the errors name the key."""
+hand formulas for the section properties; the errors name the key, counting list entries (and
+[[links]] tables) from 1 as a person does."""
 
 from __future__ import annotations
 
@@ -250,3 +251,59 @@ def test_parse_does_not_modify_its_input():
     before = copy.deepcopy(data)
     parse_gantry_config(data)
     assert data == before
+
+
+# --- error paths as a person names them (issue 9, section 5) ---------------------------------
+
+ARM_EXAMPLE = EXAMPLE.parent / "arm_paper.toml"
+
+
+def arm_data() -> dict:
+    return tomllib.loads(ARM_EXAMPLE.read_text(encoding="utf-8"))
+
+
+def arm_message(data: dict) -> str:
+    from flexmotion.io.arm_config import parse_arm_config
+    with pytest.raises(InputError) as exc:
+        parse_arm_config(data, "arm.toml")
+    return message(exc)
+
+
+def test_list_entries_are_counted_from_one():
+    """[[links]] tables, list entries and a link's own cross-check: the second is number 2."""
+    data = arm_data()
+    data["links"][1]["area"] = -1.0
+    assert arm_message(data).startswith("arm.toml: links.2.area: ")
+    data = arm_data()
+    data["links"][1]["modes"] = 21
+    assert arm_message(data).startswith("arm.toml: links.2: modes = 21 is more than the 20")
+    data = arm_data()
+    data["model"]["gravity"] = [0.0, 1e4]
+    assert arm_message(data).startswith("arm.toml: model.gravity.2: ")
+    data = example_data()
+    data["analysis"]["betas"] = [0.0, -1.0]
+    with pytest.raises(InputError) as exc:
+        parse_gantry_config(data, "cfg.toml")
+    assert message(exc).startswith("cfg.toml: analysis.betas.2: ")
+
+
+def test_a_single_number_for_a_list_is_named_without_an_index():
+    """ocp.position_weight = -1.0 (one number for every diagonal entry) is the key itself; a
+    list names its entry."""
+    data = arm_data()
+    data["ocp"]["position_weight"] = -1.0
+    assert arm_message(data).startswith("arm.toml: ocp.position_weight: Input should be greater than or equal to ")
+    data["ocp"]["position_weight"] = [1.0, -1.0]
+    assert arm_message(data).startswith("arm.toml: ocp.position_weight.2: ")
+
+
+def test_describe_keeps_indices_it_cannot_place_in_the_data():
+    """A location part that is not in the data (a union's tag) leaves the data behind: the
+    indices after it are kept, counted from 1; without the data every index is kept."""
+    from flexmotion.io.schema import describe
+    err = {"type": "greater_than", "loc": ("a", "list[float]", 0), "msg": "Input should be greater than 0",
+           "input": -1.0, "ctx": {"gt": 0.0}}
+    assert describe(err, {"a": 5.0}) == "a.list[float].1: Input should be greater than 0 (got -1.0)"
+    err = {"type": "greater_than_equal", "loc": ("w", 0), "msg": "x", "input": -1.0, "ctx": {"ge": 1e-10}}
+    assert describe(err) == "w.1: Input should be greater than or equal to 1e-10 (got -1.0)"
+    assert describe(err, {"w": -1.0}) == "w: Input should be greater than or equal to 1e-10 (got -1.0)"

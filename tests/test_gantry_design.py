@@ -12,8 +12,8 @@ from flexmotion.beam import Section
 from flexmotion.gantry import closed_form as cf
 from flexmotion.gantry import fe
 from flexmotion.gantry.backout import back_out_beam
-from flexmotion.gantry.design import (ClosedFormMethod, FEMethod, Requirements, design_window)
-from flexmotion.gantry.study import midspan_head_error_bound
+from flexmotion.gantry.design import REFINE_XATOL, ClosedFormMethod, FEMethod, Requirements, design_window
+from flexmotion.gantry.study import evaluate, midspan_head_error_bound
 from flexmotion.gantry.system import Gantry
 from flexmotion.io.gantry_config import load_gantry_config
 
@@ -167,3 +167,32 @@ def test_non_monotone_head_error_gives_the_right_admissible_set(example):
     assert np.all(ok[beta < hi * 0.999]) and not np.any(ok[beta > hi * 1.001])
     assert w.feasible[1] <= hi
     assert method.head_error(sum(w.feasible) / 2, req2) <= req2.head_error_limit
+
+
+def test_rotation_per_mismatch_is_refined_on_an_asymmetric_travel(example):
+    """design.json's rotation_per_mismatch_max, the worst |θ|/|δ_y| over the travel (Fig. 6).
+    The beam's slope at the head under a mismatch δ_y at joint 2 is the derivative of the
+    influence function δ₂ = ξ + β/(1+β)(3ξ² − 2ξ³ − ξ) of Eq. (4) over l:
+    θ/δ_y = [1 + 6βξ(1−ξ)]/((1+β) l), largest at ξ = 1/2: (1 + 1.5β)/((1+β) l). On the travel
+    [0.1, 0.7] a 201-point grid misses midspan by 1e-3 (its nearest point is 0.499), 2.4e-6 low;
+    the refinement must find midspan to within its own tolerance."""
+    g, req = example
+    g = dataclasses.replace(g, travel=(0.1, 0.7))
+    beta, length = 0.95, g.length
+    exact = (1 + 1.5 * beta) / ((1 + beta) * length)
+    # the formula against a second method: the FE beam's slope at the head (a node: exact)
+    # under a unit mismatch, at midspan and on either side of it
+    assert fe.head_rotation(g.beam, beta, 0.5, 0.0, 1.0) == pytest.approx(exact, rel=1e-12)
+    assert max(fe.head_rotation(g.beam, beta, x, 0.0, 1.0) for x in (0.499, 0.501)) < exact
+    # the refinement's tolerance: scipy's bounded Brent stops within 2 (√eps |ξ| + xatol/3) of
+    # the maximiser, xatol = REFINE_XATOL (1 + bracket), the bracket two grid steps of 0.003.
+    # θ/δ_y = exact − c (ξ − ½)² with c = 6β/((1+β) l), so the value is within c Δξ²; margin:
+    # ten times that step in ξ (a hundred in the value), plus 8 ulp of rounding.
+    eps = np.finfo(float).eps
+    step = 2 * (math.sqrt(eps) * 0.5 + REFINE_XATOL * (1 + 2 * 0.6 / 200) / 3)
+    tol = 6 * beta / ((1 + beta) * length) * (10 * step) ** 2 + 8 * eps * exact
+    point, _ = evaluate(g, beta, req, fe_elements=20)
+    assert abs(point.rotation_per_mismatch_max - exact) <= tol
+    grid = np.linspace(0.1, 0.7, 201)
+    grid_max = np.max((1 + 6 * beta * grid * (1 - grid)) / ((1 + beta) * length))
+    assert exact - grid_max > 1e3 * tol          # what the grid alone reported: the test can tell

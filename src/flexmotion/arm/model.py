@@ -17,12 +17,19 @@ which is (2.1)–(2.2) with M_rr, M_re, M_er, M_ee the blocks of M and f_r, f_e 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from ..beam import BeamModelError
 from .links import LinkModes, LinkSpec, outboard_load, reduce_link
+
+# Largest tip deflection of a link, as a fraction of its length, for which the second-order
+# model (docs/arm_model.md) is trusted: arm solve warns beyond it, and a static equilibrium
+# that cannot be found is blamed on the input when the links would bend further than this.
+DEFLECTION_LIMIT = 0.05
 
 
 @dataclass(frozen=True)
@@ -47,14 +54,48 @@ class ArmModel:
             raise ValueError("an arm needs at least one link")
         self.links = list(links)
         self.options = options
-        self.reduced: list[LinkModes] = [
-            reduce_link(spec, options.basis, outboard_load(self.links, i, options.basis))
-            for i, spec in enumerate(self.links)]
+        self.reduced: list[LinkModes] = [self._reduce(i) for i in range(len(self.links))]
         self.n_joints = len(links)
         self.n_modes = [lm.scale.size for lm in self.reduced]
         self.n_elastic = sum(self.n_modes)
         self.n = self.n_joints + self.n_elastic
         self._build()
+        self._check_finite()
+
+    def _check_finite(self) -> None:
+        """InputError unless the equations of motion are finite at rest in a bent pose (every
+        joint at 0.5 rad, undeflected): products of the links' numbers may overflow where each
+        of them is finite."""
+        from ..io.errors import InputError
+        x = np.zeros(2 * self.n)
+        x[:self.n_joints] = 0.5
+        with np.errstate(all="ignore"):
+            ok = all(np.all(np.isfinite(a)) for a in (self.K_ee, self.B_ee, self.mass_matrix(x[:self.n]).full(),
+                                                      self.rhs_jac(x, np.zeros(self.n_joints)).full()))
+        if not ok:
+            links = "; ".join(f"link {i + 1}: {s.mass:.3g} kg, EI {s.EI:.3g} N*m^2" for i, s in enumerate(self.links))
+            raise InputError(f"links: the arm's equations of motion are not finite at rest ({links}): the numbers "
+                             "are beyond double precision")
+
+    def _reduce(self, i: int) -> LinkModes:
+        """Link i's reduced model; an InputError naming the link (``links.<i+1>``, as the
+        configuration counts them) if its numbers leave double precision."""
+        from ..io.errors import InputError
+        spec, basis = self.links[i], self.options.basis
+        bad = InputError(f"links.{i + 1}: the link's modes are not finite (mass per length "
+                         f"{spec.mass_per_length:.3g} kg/m, EI {spec.EI:.3g} N*m^2, length {spec.length:.3g} m, "
+                         "tip load of the outboard links): the numbers are beyond double precision")
+        load = outboard_load(self.links, i, basis)
+        if not all(math.isfinite(v) for v in (spec.mass_per_length, spec.EI, *load)):
+            raise bad
+        try:
+            lm = reduce_link(spec, basis, load)
+        except (ArithmeticError, np.linalg.LinAlgError, BeamModelError):
+            raise bad from None
+        if not all(np.all(np.isfinite(a)) for a in (lm.basis_frequencies_hz, lm.scale, lm.Mphi, lm.K, lm.G1, lm.G2,
+                                                    lm.v, lm.xv, [lm.m, lm.s, lm.I0])):
+            raise bad
+        return lm
 
     # -- symbolic construction ---------------------------------------------------------------
     def _build(self) -> None:
@@ -162,20 +203,65 @@ class ArmModel:
         return q[:self.n_joints], q[self.n_joints:]
 
     def static_equilibrium(self, q_r, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
-        """q_e with f_e(q_r, q_e, 0, 0) = 0 (Eq. (2.6)) by Newton's method [m]."""
+        """q_e with f_e(q_r, q_e, 0, 0) = 0 (Eq. (2.6)) by Newton's method [m]. When it is not
+        found, :meth:`equilibrium_failure` says whether the input or the solver is to blame."""
         N = self.n_joints
-        if getattr(self, "_tangent", None) is None:
-            q = self.q_sym
-            self._tangent = ca.Function("Kt", [q], [ca.jacobian(self.elastic_force(q), q)])
         qe = np.zeros(self.n_elastic)
-        for _ in range(max_iter):
-            q = np.concatenate([q_r, qe])
-            fe = self.elastic_force(q).full().ravel()[N:]
-            if np.linalg.norm(fe) <= tol * max(1.0, np.linalg.norm(self.K_ee @ qe)):
-                return qe
-            Kt = self._tangent(q).full()[N:, N:]
-            qe = qe - np.linalg.solve(Kt, fe)
-        raise RuntimeError(f"static equilibrium did not converge: residual {np.linalg.norm(fe):.3g}")
+        with np.errstate(all="ignore"):         # a diverging Newton is reported below
+            for _ in range(max_iter):
+                q = np.concatenate([q_r, qe])
+                fe = self.elastic_force(q).full().ravel()[N:]
+                if np.linalg.norm(fe) <= tol * max(1.0, np.linalg.norm(self.K_ee @ qe)):
+                    return qe
+                try:
+                    qe = qe - np.linalg.solve(self._elastic_tangent(q), fe)
+                except np.linalg.LinAlgError:
+                    break
+                if not np.all(np.isfinite(qe)):
+                    break
+            residual = np.linalg.norm(fe)
+        raise self.equilibrium_failure(q_r, f"residual {residual:.3g} N after Newton's method")
+
+    def _elastic_tangent(self, q) -> np.ndarray:
+        """∂f_e/∂q_e at q (zero velocities): the tangent stiffness of Eq. (2.6)."""
+        if getattr(self, "_tangent", None) is None:
+            qs = self.q_sym
+            self._tangent = ca.Function("Kt", [qs], [ca.jacobian(self.elastic_force(qs), qs)])
+        N = self.n_joints
+        return self._tangent(q).full()[N:, N:]
+
+    def static_deflection_ratios(self, q_r) -> np.ndarray:
+        """Each link's tip deflection under gravity over its length, |w_i(l_i)|/l_i, at the
+        joint angles ``q_r`` by linear statics: q_e = −K_ee⁻¹ f_e(q_r, 0), the gravity load on
+        the straight links; inf where that is not finite."""
+        N = self.n_joints
+        q = np.concatenate([np.asarray(q_r, float), np.zeros(self.n_elastic)])
+        with np.errstate(all="ignore"):
+            qe = -np.linalg.solve(self.K_ee, self.elastic_force(q).full().ravel()[N:])
+            out, o = [], 0
+            for lm in self.reduced:
+                k = lm.tip_deflection.size
+                out.append(abs(float(lm.tip_deflection @ qe[o:o + k])) / lm.spec.length)
+                o += k
+        return np.where(np.isfinite(out), out, np.inf)
+
+    def equilibrium_failure(self, q_r, detail: str, otherwise: Exception | None = None) -> Exception:
+        """Why no static equilibrium (Eq. (2.6)) was found at the joint angles ``q_r``: an
+        InputError naming model.gravity when the links would bend beyond the model's validity
+        (:data:`DEFLECTION_LIMIT`, by :meth:`static_deflection_ratios`), otherwise ``otherwise``
+        or a SolverError. ``detail``: the solver's last state, for the message."""
+        from ..gantry.design import SolverError
+        from ..io.errors import InputError
+        ratios = self.static_deflection_ratios(q_r)
+        i = int(np.argmax(ratios))
+        if ratios[i] > DEFLECTION_LIMIT:
+            g = [float(v) for v in self.options.gravity]
+            bend = "beyond double precision" if math.isinf(ratios[i]) else f"by {ratios[i]:.3g} times its length"
+            return InputError(f"model.gravity: {g} m/s^2 would bend link {i + 1} {bend} in static equilibrium "
+                              f"(linear statics), beyond the model's validity (about {DEFLECTION_LIMIT:.0%} of "
+                              "the length): lower the gravity or stiffen the links")
+        return otherwise or SolverError(f"static equilibrium (Eq. 2.6) not found ({detail}) although the links "
+                                        f"bend by at most {ratios[i]:.2%} of their length")
 
 
 def _eig_pairs(K, M):

@@ -22,6 +22,8 @@ solvers (``direct``, ``shooting``) take an ArmOCP and return an ``OCPSolution``.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -55,15 +57,21 @@ def static_pose(model: ArmModel, target, q_guess, tol: float = 1e-13, max_iter: 
     steps when the arm is redundant), started from the rigid IK of the target."""
     N = model.n_joints
     target = np.asarray(target, float)
-    q = np.concatenate([rigid_ik(model, target, q_guess), np.zeros(model.n_elastic)])
+    q_rigid = rigid_ik(model, target, q_guess)
+    q = np.concatenate([q_rigid, np.zeros(model.n_elastic)])
     fn = _static_residual(model)
-    for _ in range(max_iter):
-        r, J = (a.full() for a in fn(q, target))
-        r = r.ravel()
-        if np.linalg.norm(r[:2]) < tol and np.linalg.norm(r[2:]) <= tol * max(1.0, np.abs(model.K_ee @ q[N:]).max()):
-            return q[:N], q[N:]
-        q = q - np.linalg.lstsq(J, r, rcond=None)[0]
-    raise ReachError(f"no static equilibrium with the tip at {target.tolist()} (residual {np.linalg.norm(r):.3g})")
+    with np.errstate(all="ignore"):         # a diverging Newton is reported below
+        for _ in range(max_iter):
+            r, J = (a.full() for a in fn(q, target))
+            r = r.ravel()
+            if np.linalg.norm(r[:2]) < tol and np.linalg.norm(r[2:]) <= tol * max(1.0, np.abs(model.K_ee @ q[N:]).max()):
+                return q[:N], q[N:]
+            if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
+                break
+            q = q - np.linalg.lstsq(J, r, rcond=None)[0]
+        residual = f"residual {np.linalg.norm(r):.3g}"
+    raise model.equilibrium_failure(q_rigid, residual, otherwise=ReachError(
+        f"no static equilibrium with the tip at {target.tolist()} ({residual})"))
 
 
 def _static_residual(model: ArmModel) -> ca.Function:
@@ -173,6 +181,24 @@ class OCPSolution:
     solve_time_s: float = 0.0
     build_time_s: float = 0.0
     info: dict = field(default_factory=dict)
+
+
+HISTORIES = ("q", "qd", "qdd", "tau", "tip", "tip_velocity")   # the results of ArmOCP.evaluate
+
+
+def non_finite(histories: dict) -> list[str]:
+    """The names of the histories of :meth:`ArmOCP.evaluate` that hold a non-finite value."""
+    return [k for k in HISTORIES if not np.all(np.isfinite(histories[k]))]
+
+
+def flag_non_finite(sol: OCPSolution, names: list[str]) -> OCPSolution:
+    """``sol`` as it is when ``names`` (from :func:`non_finite`) is empty; otherwise a copy that
+    says it is no solution: not converged, its status starting with "non-finite", cost and
+    residual NaN (never a small number standing for a result that is not one)."""
+    if not names:
+        return sol
+    return dataclasses.replace(sol, converged=False, cost=math.nan, residual=math.nan,
+                               status=f"non-finite solution ({', '.join(names)}); solver: {sol.status}")
 
 
 def interpolate(ocp: ArmOCP, sol: OCPSolution, t) -> tuple[np.ndarray, np.ndarray]:

@@ -192,20 +192,29 @@ class ShootingSolver:
         self.mu_max = float(np.abs(mu).max())                 # largest eigenvalue modulus [1/s]
         self.growth_rate = float(np.abs(mu.real).max())       # ρ, the fastest growth [1/s]
         if legs is None:
-            legs = max(2, int(np.ceil(self.growth_rate * T / np.log(max_leg_growth))))
+            need = self.growth_rate * T / np.log(max_leg_growth)   # inf or nan: rates not finite
+            legs = max(2, int(np.ceil(need))) if need <= MAX_LEGS else MAX_LEGS + 1
             legs += legs % 2
         self.legs = K = int(legs)
         h_max = h_mu / self.mu_max if step is None else float(step)
-        n0 = max(1, int(np.ceil(T / (K * h_max) - 1e-9)))
+        with np.errstate(all="ignore"):
+            per_leg = T / (K * h_max) - 1e-9
+
+        def too_costly(steps) -> ShootingCostError:
+            return ShootingCostError(
+                f"the Hamiltonian's rates (growth {self.growth_rate:.3g}/s, largest {self.mu_max:.3g}/s) need "
+                f"{K} legs and {steps:.6g} RK4 steps (limits {MAX_LEGS} and {MAX_STEPS}): too costly for "
+                "shooting; use the direct method or lighter weights")
+
+        if K > MAX_LEGS or not K * per_leg <= MAX_STEPS:     # refused before any grid is built
+            raise too_costly(K * per_leg)
+        n0 = max(1, int(np.ceil(per_leg)))
         q = _grid_multiple(ocp)                      # total steps that put breakpoints on nodes
         fits = [n for n in range(n0, 2 * n0 + 2) if (K * n) % 2 == 0 and q and (K * n) % q == 0]
         self.grid_aligned = bool(fits)
         n = fits[0] if fits else n0 + (K * n0) % 2   # an even total for Simpson's rule
-        if K > MAX_LEGS or K * n > MAX_STEPS:
-            raise ShootingCostError(
-                f"the Hamiltonian's rates (growth {self.growth_rate:.3g}/s, largest {self.mu_max:.3g}/s) need "
-                f"{K} legs and {K * n} RK4 steps (limits {MAX_LEGS} and {MAX_STEPS}): too costly for "
-                "shooting; use the direct method or lighter weights")
+        if K * n > MAX_STEPS:
+            raise too_costly(K * n)
         self.n_steps = n                                       # RK4 steps per leg
         self.h = h = T / (K * n)
         self.m = m = K // 2                                    # the match node t_m

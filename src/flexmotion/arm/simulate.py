@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..io.limits import check_grid
 from .model import ArmModel
 
 
@@ -140,6 +141,12 @@ def tip_velocity_function(model: ArmModel) -> ca.Function:
     return ca.Function("tip_velocity", [q, qd], [ca.mtimes(phi_r, qd[:N]) + ca.mtimes(phi_e, qd[N:])])
 
 
+def values_per_sample(model: ArmModel) -> int:
+    """Numbers one output sample of :func:`simulate` holds: the state (2n) as the integrator
+    returns it and as q, q̇, the tip and its velocity (4)."""
+    return 4 * model.n + 8
+
+
 def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
              rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None,
              integrator: str = "auto", jit: bool = False,
@@ -155,6 +162,9 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     then about 4x faster integration; worth it for long or repeated runs).
     ``feedback``: a joint PD loop around a reference trajectory, added to the torques."""
     N, n = model.n_joints, model.n
+    # the output grid must fit in memory (io/limits.py): the command's --t-end over --dt-out
+    check_grid("--t-end, --dt-out", t_end / dt_out, f"{dt_out:g} s over a {t_end:g} s simulation",
+               values_per_sample(model))
     q0_r = np.asarray(q0_r, float)
     qe = model.static_equilibrium(q0_r) if qe0 is None else np.asarray(qe0, float)
     x0 = np.concatenate([q0_r, qe, np.zeros(n) if qd0 is None else np.asarray(qd0, float)])

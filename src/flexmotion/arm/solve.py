@@ -7,19 +7,21 @@ and verify the torques by forward simulation of the full model against the rigid
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
 
-from .model import ArmModel
-from .ocp import ArmOCP, OCPSolution, interpolate
+from ..gantry.design import SolverError
+from ..io.limits import check_grid
+from .model import DEFLECTION_LIMIT, ArmModel
+from .ocp import ArmOCP, OCPSolution, flag_non_finite, interpolate, non_finite
 from .trajectory import rigid_torques
 
 METHODS = ("direct", "shooting")
 MAX_DIRECT_STEP = 0.02      # s
-DEFLECTION_LIMIT = 0.05     # of the link length: a warning beyond it (docs/arm_model.md)
 STEP_RESOLUTION = 2.0       # h·ω_max of the stiffest kept mode (with the path's breaks on nodes)
 
 
@@ -64,20 +66,26 @@ class SolveResult:
     verification: dict | None = None
     verification_error: str | None = None   # why a verification simulation failed
     timings: dict = field(default_factory=dict)
+    non_finite: list[str] = field(default_factory=list)   # histories with a non-finite value (ocp.non_finite)
 
     def summary(self) -> dict:
         sol, H, mv = self.solution, self.histories, self.ocp.path
         inside = (H["t"] >= mv.t0) & (H["t"] <= mv.tf)
         err = np.linalg.norm(H["tip"] - H["desired"], axis=1)[inside]
         verr = np.linalg.norm(H["tip_velocity"] - H["desired_velocity"], axis=1)[inside]
+        # a non-finite solution has no error to report, however small its finite parts are: NaN
+        # here, null in summary.json
+        unusable = bool(self.non_finite)
         w = self.ocp.weights
         out = {
             "method": sol.method, "status": sol.status, "converged": sol.converged,
+            "non_finite": list(self.non_finite),
             "iterations": sol.iterations, "cost": sol.cost, "residual": sol.residual,
             "residual_kind": sol.residual_kind,
             "solve_time_s": sol.solve_time_s, "build_time_s": sol.build_time_s,
-            "tip_error_max_m": float(err.max()), "tip_error_rms_m": _rms(H["t"][inside], err),
-            "tip_velocity_error_max_m_s": float(verr.max()),
+            "tip_error_max_m": math.nan if unusable else float(err.max()),
+            "tip_error_rms_m": math.nan if unusable else _rms(H["t"][inside], err),
+            "tip_velocity_error_max_m_s": math.nan if unusable else float(verr.max()),
             "max_joint_acceleration_change_rad_s2": np.abs(sol.u).max(axis=0),
             "max_torque_Nm": np.abs(H["tau"]).max(axis=0),
             "pre_actuation_s": _lead(H, mv.t0, self.ocp.n_joints),
@@ -149,14 +157,28 @@ def _lag(H, tf, N) -> float:
     return float(max(0.0, H["t"][moving[-1]] - tf)) if moving.size else 0.0
 
 
+def direct_values_per_interval(ocp: ArmOCP) -> int:
+    """Numbers one collocation interval costs the direct method: its KKT system in LAPACK
+    band storage, 2n_x + n_u rows a node and about 4.5 (2n_x + n_u) wide, rounded up."""
+    return 5 * (2 * ocp.nx + ocp.nu) ** 2
+
+
 def make_solver(ocp: ArmOCP, method: str, options):
-    """The solver object for ``method`` with its [ocp.direct] or [ocp.shooting] options."""
+    """The solver object for ``method`` with its [ocp.direct] or [ocp.shooting] options; an
+    InputError naming the step when its grid would not fit (io/limits.py)."""
+    T = ocp.t_end - ocp.t_start
     if method == "direct":
         from .direct import DirectSolver
         step = options.step or default_direct_step(ocp)
+        source = "" if options.step else " (the default, from the stiffest mode)"
+        check_grid("ocp.direct.step", T / step if step > 0 else math.inf,
+                   f"{step:.3g} s{source} over a {T:g} s horizon", direct_values_per_interval(ocp), "intervals")
         return DirectSolver(ocp, step, compiled=options.compiled)
     if method == "shooting":
-        from .shooting import ShootingSolver
+        from .shooting import MAX_STEPS, ShootingSolver
+        if options.step is not None:
+            check_grid("ocp.shooting.step", T / options.step, f"{options.step:g} s over a {T:g} s horizon",
+                       unit="RK4 steps", cap=MAX_STEPS)
         return ShootingSolver(ocp, step=options.step, legs=options.legs)
     raise ValueError(f"method must be one of {METHODS}, got {method!r}")
 
@@ -176,24 +198,31 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
     say = progress or (lambda message: None)
     mv = cfg.move
     t = mv.output_grid()
+    if verify:
+        check_verification_grid(cfg, model, t)      # before any work
     t_start = time.perf_counter()
     ocp = build_problem(cfg, model)
     p = ocp.reference(t)            # the rigid IK on the output grid: an unreachable path fails here
     t_problem = time.perf_counter() - t_start
     say(f"{method}: building the solver (a C build takes a few seconds the first time)")
-    solver = make_solver(ocp, method, options)
-    say(f"{method}: solving")
-    sol = run_solver(solver, method, options)
+    try:
+        solver = make_solver(ocp, method, options)
+        say(f"{method}: solving")
+        sol = run_solver(solver, method, options)
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:     # numbers beyond double precision
+        raise SolverError(f"{method}: numerical failure ({type(exc).__name__}: {exc})") from None
     sol.build_time_s += t_problem
     x, u = interpolate(ocp, sol, t)
-    H = ocp.evaluate(t, x, u, p)
+    with np.errstate(all="ignore"):     # a non-finite solution is reported as such below
+        H = ocp.evaluate(t, x, u, p)
     H.update(n_joints=model.n_joints, t0=mv.t0, tf=mv.t0 + mv.duration)
     N = model.n_joints
     q_r, qd_r, qdd_r = p[:, :N], p[:, N:2 * N], p[:, 2 * N:3 * N]
     rigid = {"t": t, "q": q_r, "qd": qd_r, "qdd": qdd_r, "tau": rigid_torques(model, q_r, qd_r, qdd_r)}
-    result = SolveResult(ocp, sol, H, rigid, timings={"problem": t_problem})
-    finite = all(np.all(np.isfinite(H[k])) for k in ("q", "qd", "tau"))
-    if verify and sol.converged and finite:
+    bad = non_finite(H)
+    result = SolveResult(ocp, flag_non_finite(sol, bad), H, rigid, timings={"problem": t_problem}, non_finite=bad)
+    sol = result.solution
+    if verify and sol.converged:
         from .simulate import SimulationError
         say("verifying: forward simulations of the optimised and the rigid-model torques")
         t0 = time.perf_counter()
@@ -203,6 +232,15 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
             result.verification_error = str(exc)
         result.timings["verification"] = time.perf_counter() - t0
     return result
+
+
+def check_verification_grid(cfg, model: ArmModel, t: np.ndarray) -> None:
+    """InputError naming ocp.verify.t_settle when the verification's simulations, on the output
+    grid ``t`` [s] continued t_settle past the horizon, would not fit in memory."""
+    from .simulate import values_per_sample
+    dt, t_settle = t[1] - t[0], cfg.ocp.verify.t_settle
+    check_grid("ocp.verify.t_settle", (t[-1] + t_settle) / dt,
+               f"{t_settle:g} s after the {t[-1]:g} s horizon at {dt:.3g} s", values_per_sample(model))
 
 
 def verify_solution(cfg, model: ArmModel, result: SolveResult) -> dict:

@@ -66,10 +66,18 @@ def rigid_joint_trajectory(model, t, x, xd, xdd, q_guess):
 
 
 def rigid_torques(model, q, qd, qdd) -> np.ndarray:
-    """Joint torques of the rigid arm, Eq. (2.1) with q_e ≡ 0 [N·m], shape (n_t, N)."""
+    """Joint torques of the rigid arm, Eq. (2.1) with q_e ≡ 0 [N·m], shape (n_t, N); an
+    InputError naming the move if they are not finite (a move too fast, or links too heavy, for
+    double precision)."""
+    from ..io.errors import InputError
     z = np.zeros((q.shape[0], model.n_elastic))
     inv = model.inverse.map(q.shape[0])
-    return inv(np.hstack([q, z]).T, np.hstack([qd, z]).T, np.hstack([qdd, z]).T).full().T
+    tau = inv(np.hstack([q, z]).T, np.hstack([qd, z]).T, np.hstack([qdd, z]).T).full().T
+    bad = np.nonzero(~np.isfinite(tau).all(axis=1))[0]
+    if bad.size:
+        raise InputError(f"move: the rigid-model torques are not finite (first at sample {bad[0]} of {len(tau)}): "
+                         "the move is too fast, or the links too heavy, for double precision")
+    return tau
 
 
 # -- desired end-effector paths ---------------------------------------------------------------

@@ -11,13 +11,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import elements
 from .model import BeamModel
+
+# Below this frequency parameter λ = L (m ω²/EI)^¼ the closed form loses digits to cancellation
+# (1 − cos λ cosh λ ≈ λ⁴/6: a relative error of about eps/λ⁴, 1e-10 at λ = 0.05, and a division
+# by zero once λ⁴ is below eps), while its limit K − ω² M_consistent is off by O(λ⁸): against
+# an extended-precision evaluation the two errors cross near λ = 0.12 (both ~1e-12); at 0.1 the
+# limit is within 3e-13 of it.
+SMALL_LAMBDA = 0.1
 
 
 def segment_dynamic_stiffness(EI: float, m: float, L: float, omega: float) -> np.ndarray:
     """Exact 4×4 dynamic stiffness of a uniform Euler–Bernoulli segment, DOFs (w₁, θ₁, w₂, θ₂)
-    as in :mod:`flexmotion.beam.elements`; tends to K − ω² M_consistent as ω → 0."""
+    as in :mod:`flexmotion.beam.elements`; K − ω² M_consistent, its limit as ω → 0, below
+    :data:`SMALL_LAMBDA`."""
     lam = L * (m * omega**2 / EI) ** 0.25
+    if lam < SMALL_LAMBDA:
+        Ls = np.array([L])
+        return elements.stiffness(EI, Ls)[0] - omega**2 * elements.consistent_mass(m, Ls)[0]
     s, c, S, C = np.sin(lam), np.cos(lam), np.sinh(lam), np.cosh(lam)
     delta = 1.0 - c * C
     a = EI / (L**3 * delta)
@@ -36,6 +48,8 @@ def segment_dynamic_stiffness(EI: float, m: float, L: float, omega: float) -> np
 def clamped_count(EI: float, m: float, L: float, omega: float) -> int:
     """Number of clamped–clamped natural frequencies of a segment below ω (the J₀ term)."""
     lam = L * (m * omega**2 / EI) ** 0.25
+    if lam < 4.0:      # below the first clamped-clamped root, λ = 4.730 (the sign test would read rounding)
+        return 0
     i = int(np.floor(lam / np.pi))
     sg = np.sign(1.0 - np.cos(lam) * np.cosh(lam))
     return int(i - (1 - (-1) ** i * sg) / 2)

@@ -272,14 +272,19 @@ class BeamModel:
 
     def static(self) -> "StaticSolution":
         """Static displacements under the loads and prescribed support displacements."""
-        asm = self.assemble()
+        with np.errstate(over="ignore", invalid="ignore"):    # a non-finite system is refused below
+            asm = self.assemble()
         p = np.array(sorted(asm.fixed), dtype=int)
         free = np.setdiff1d(np.arange(asm.K.shape[0]), p)
         u = np.zeros(asm.K.shape[0])
         u[p] = [asm.fixed[i] for i in p]
-        rhs = asm.f[free] - asm.K[np.ix_(free, p)] @ u[p]
+        with np.errstate(all="ignore"):
+            rhs = asm.f[free] - asm.K[np.ix_(free, p)] @ u[p]
         self._check_supported()
         Kf = asm.K[np.ix_(free, free)]
+        if not (np.all(np.isfinite(Kf)) and np.all(np.isfinite(rhs))):
+            raise BeamModelError("static solve: the stiffness, the loads or the prescribed displacements are not "
+                                 "finite (numbers beyond double precision)")
         d = 1.0 / np.sqrt(np.diag(Kf))       # Jacobi scaling: sliver elements stay benign
         Kf = Kf * np.outer(d, d)
         with warnings.catch_warnings():
@@ -299,13 +304,18 @@ class BeamModel:
 
     def modes(self, n_modes: int = 3) -> "ModalSolution":
         """Lowest ``n_modes`` natural frequencies and mass-normalised mode shapes."""
-        asm = self.assemble()
+        with np.errstate(over="ignore", invalid="ignore"):    # a non-finite system is refused below
+            asm = self.assemble()
         free = np.setdiff1d(np.arange(asm.K.shape[0]), list(asm.fixed))
         if n_modes < 1 or n_modes > free.size:
             raise BeamModelError(f"n_modes must be in 1..{free.size}, got {n_modes}")
         d = self._dof_scale(asm)[free]
-        Kf = asm.K[np.ix_(free, free)] * np.outer(d, d)
-        Mf = asm.M[np.ix_(free, free)] * np.outer(d, d)
+        with np.errstate(over="ignore", invalid="ignore"):
+            Kf = asm.K[np.ix_(free, free)] * np.outer(d, d)
+            Mf = asm.M[np.ix_(free, free)] * np.outer(d, d)
+        if not (np.all(np.isfinite(Kf)) and np.all(np.isfinite(Mf))):
+            raise BeamModelError("modes: the stiffness or the mass matrix is not finite (numbers beyond double "
+                                 "precision)")
         try:
             _, phi = scipy.linalg.eigh(Kf, Mf, subset_by_index=[0, n_modes - 1])
         except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:

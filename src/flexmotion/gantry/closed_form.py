@@ -38,8 +38,10 @@ def _ratio(beta):
 
 
 def joint_stiffness(beta, EI: float, length: float):
-    """Torsional stiffness of one compliant joint k = 6 EI β / l [N·m/rad] (β definition, Sec. 3)."""
-    return 6.0 * EI * _b(beta) / length
+    """Torsional stiffness of one compliant joint k = 6 EI β / l [N·m/rad] (β definition, Sec. 3);
+    inf (clamped) for β = ∞ or where the product overflows."""
+    with np.errstate(over="ignore"):
+        return 6.0 * EI * _b(beta) / length
 
 
 # --- Section 3: bandwidth ----------------------------------------------------------------------

@@ -46,16 +46,21 @@ class Requirements:
     settling_band: float = 5e-6                # m, the ±band of the head error for settling
 
 
+REFINE_XATOL = 1e-10   # absolute tolerance in ξ of the refinement, times (1 + bracket width)
+
+
 def _worst_over_travel(fun, gantry: Gantry, maximize: bool, n_grid: int, vectorized: bool) -> tuple[float, float]:
     """(value, ξ) of the max (or min) of fun(ξ) over the travel: a grid, then a bounded
-    refinement around the best grid point."""
+    refinement (Brent, ξ to ``REFINE_XATOL`` (1 + hi − lo)) between the best grid point's
+    neighbours lo and hi."""
     grid = gantry.travel_grid(n_grid)
     vals = np.asarray(fun(grid) if vectorized else [fun(x) for x in grid], dtype=float)
     sign = -1.0 if maximize else 1.0
     k = int(np.argmin(sign * vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
     scalar = (lambda x: sign * float(np.asarray(fun(np.array([x])))[0])) if vectorized else (lambda x: sign * fun(x))
-    res = minimize_scalar(scalar, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * (hi - lo + 1)})
+    res = minimize_scalar(scalar, bounds=(lo, hi), method="bounded",
+                          options={"xatol": REFINE_XATOL * (hi - lo + 1)})
     if res.fun < sign * vals[k]:
         return sign * float(res.fun), float(res.x)
     return float(vals[k]), float(grid[k])
@@ -234,10 +239,12 @@ def _bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: fl
     """The set of β meeting fun(β) >= limit (``above``; default for the bandwidth) or
     fun(β) <= limit (head error, torque), from a grid in t = β/(1+β) ∈ [0, 1] refined by
     Brent's method at every crossing, so a criterion not monotone in β is still handled.
+    Brent's method stops at the relative precision of t (4 eps): an absolute tolerance would
+    round a crossing at a tiny β (t ≈ β, a stiff short beam's torque bound) to β = 0.
 
     ``bisect``: for a criterion that may jump (a settling time: the last exit from the band
     moves from one peak to another), refine each crossing by bisection on "meets the
-    requirement" to ``xtol`` in t instead; the residual is then the jump across the crossing
+    requirement" to ``xtol`` in t instead (``xtol`` is used by the bisection only); the residual is then the jump across the crossing
     when there is one, and is reported, not treated as a failure. fun may return inf."""
     above = name.startswith("bandwidth") if above is None else above
     cache: dict[float, float] = {}
@@ -270,7 +277,7 @@ def _bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: fl
             crossings.append(t)
             worst = max(worst, res if math.isfinite(res) else 0.0)
             continue
-        t, info = brentq(g, ts[k], ts[k + 1], xtol=xtol, rtol=4 * np.finfo(float).eps,
+        t, info = brentq(g, ts[k], ts[k + 1], xtol=np.finfo(float).tiny, rtol=4 * np.finfo(float).eps,
                          full_output=True, disp=False)
         res = abs(g(t))
         if not info.converged or res > 1e-6 * abs(limit):

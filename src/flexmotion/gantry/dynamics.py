@@ -186,6 +186,11 @@ class DynamicsOptions:
     modal_elements: int = fe.MODAL_ELEMENTS
 
 
+def head_grid_step(options: DynamicsOptions, length: float) -> float:
+    """The grid step of a moving head [m]: ``options.head_grid_step``, or l/200."""
+    return options.head_grid_step or length / 200
+
+
 @dataclass(frozen=True)
 class DynamicSetup:
     """Everything a simulation needs besides β."""
@@ -246,7 +251,7 @@ class Preparation:
             self.f_grid = np.array([mv.head_xi * l])
         else:
             lo, hi = float(self.f.min()), float(self.f.max())
-            step = opt.head_grid_step or l / 200
+            step = head_grid_step(opt, l)
             m = max(int(math.ceil((hi - lo) / step - 1e-9)), 1)
             self.f_grid = np.linspace(lo, hi, m + 1) if hi > lo else np.array([lo])
         w_g, P_g = g.weights()
@@ -302,12 +307,34 @@ def damping_coefficient(setup: DynamicSetup, beta: float) -> float:
     return 2 * opt.damping_ratio / (2 * math.pi * f1)
 
 
+# A joint spring this many times stiffer than the beam's own diagonal stiffness at its DOF is
+# held rigid in the simulation. A stiffer spring only loses digits: the sampled loop's error
+# grows as the spring (its mode's rate times dt): on the example, the head error at β = 1e7,
+# 1e8, 1e10 (1.2e6, 1.2e7, 1.2e9 times the diagonal) is off the clamped one by 7e-6, 7e-5 and
+# 1.2e-2 where the spring's compliance accounts for 1e-7 to 1e-10, and at β = 1e300 the plant
+# overflowed. At 1e5 times the diagonal both the compliance left out and the round-off are
+# about 1e-6 of the response.
+RIGID_JOINT = 1e5
+
+
+def _held(k: float, beam_diagonal: float) -> bool:
+    """A joint spring of stiffness k held rigid: inf, or beyond :data:`RIGID_JOINT`."""
+    return math.isinf(k) or k > RIGID_JOINT * beam_diagonal
+
+
+def clamped_joints(prep: Preparation, beta: float) -> bool:
+    """The joints' rotational springs at β are held (β = ∞, or beyond :func:`_held`)."""
+    g, th = prep.setup.gantry, int(prep.node_dofs[0, 1])
+    return math.isinf(beta) or _held(float(cf.joint_stiffness(beta, g.EI, g.length)), prep.K_b[th, th])
+
+
 def build_plant(prep: Preparation, beta: float, f: float, eta: float) -> Plant:
     """The plant matrices at stiffness ratio β and head position f [m]."""
     s = prep.setup
     g, d, opt, mm = s.gantry, s.drive, s.options, s.mismatch
     nb = prep.n_b
-    rigid_joint = math.isinf(opt.joint_translational_stiffness)
+    w0 = int(prep.node_dofs[0, 0])
+    rigid_joint = _held(opt.joint_translational_stiffness, prep.K_b[w0, w0])
     nc = 0 if rigid_joint else 2
     screw = d.kind == "ball_screw"
     nm = 2 if screw else 0
@@ -326,7 +353,7 @@ def build_plant(prep: Preparation, beta: float, f: float, eta: float) -> Plant:
     Mb[np.ix_(dofs[0], dofs[0])] += g.head_mass * np.outer(N[0], N[0])
     Kj = np.zeros((nf, nf))
     fixed = []
-    if math.isinf(beta):
+    if clamped_joints(prep, beta):
         fixed = list(th_end)
     else:
         k_rot = float(cf.joint_stiffness(beta, g.EI, g.length))
@@ -708,7 +735,12 @@ def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) 
     if d.lm_friction and car is None:
         raise ValueError("lm_friction needs the gantry's carriage geometry")
     check_friction_step(setup, prep)
-    loops, eta = _loops(prep, beta)
+    try:
+        loops, eta = _loops(prep, beta)
+    except np.linalg.LinAlgError as exc:      # scipy's LinAlgError is numpy's
+        raise DynamicsError(f"the plant at beta = {beta:.4g} cannot be built ({exc}): its mass matrix is not "
+                            "positive definite in double precision (a drive or carriage mass too small against "
+                            "the beam and head?)") from None
     for k in sorted({0, len(loops) // 2, len(loops) - 1}):
         rho = loops[k].spectral_radius
         if not rho < 1.0:
@@ -855,9 +887,9 @@ def _histories(prep: Preparation, loops, beta, Xs, W, Y) -> dict[str, np.ndarray
 
 def _free_beam_dofs(prep: Preparation, beta: float) -> np.ndarray:
     """Positions, in the plant's free-DOF vector, of the beam DOFs (all but the fixed end
-    rotations when β = ∞): the beam DOFs come first and in order."""
+    rotations when the joints are clamped): the beam DOFs come first and in order."""
     nd = prep.node_dofs
-    fixed = {int(nd[0, 1]), int(nd[-1, 1])} if math.isinf(beta) else set()
+    fixed = {int(nd[0, 1]), int(nd[-1, 1])} if clamped_joints(prep, beta) else set()
     return np.array([i for i in range(prep.n_b) if i not in fixed])
 
 

@@ -179,7 +179,9 @@ class SCurve(_PiecewiseJerk):
 
         vp = v
         if phase_distance(v) > D:
-            vp = brentq(lambda x: phase_distance(x) - D, 0.0, v, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+            # relative precision (an absolute tolerance would be coarse for a nanometre move)
+            vp = brentq(lambda x: phase_distance(x) - D, 0.0, v, xtol=np.finfo(float).tiny,
+                        rtol=4 * np.finfo(float).eps)
         Tj, Tc, ap = self._accel_phase(vp, a, j)
         Tv = max(D - phase_distance(vp), 0.0) / vp
         self._build([(Tj, 0.0, j), (Tc, ap, 0.0), (Tj, ap, -j), (Tv, 0.0, 0.0),

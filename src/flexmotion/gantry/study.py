@@ -14,7 +14,7 @@ from ..beam.dynamic_stiffness import exact_frequencies
 from . import closed_form as cf
 from . import fe
 from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
-from .design import (Bound, ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements,
+from .design import (Bound, ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements, SolverError,
                      _bound, _worst_over_travel, clamped_with_head, design_window, settling_bound)
 from .system import Gantry
 
@@ -148,8 +148,7 @@ def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
     # Eq. (1) per mode: f_n = f_0,n × ratio, with f_0,n the clamped mode n with the head
     f0n = exact_frequencies(clamped_with_head(g, worst_xi), n_modes)
     harris = [float(f0n[n - 1] * cf.harris_frequency_ratio(beta, n)) for n in range(1, n_modes + 1)]
-    xi = g.travel_grid(201)
-    rot = float(np.max(np.abs(cf.rotational_error(xi, beta, 0.0, 1.0, g.length))))
+    rot = rotation_per_mismatch_max(g, beta)
     notes = []
     driving = None
     if g.carriage is not None:
@@ -160,13 +159,56 @@ def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
     return point, notes
 
 
+def rotation_per_mismatch_max(g: Gantry, beta: float) -> float:
+    """Worst |θ|/|δ_y| over the travel [rad/m]: the beam's rotation at the head per metre of
+    mismatch between the ends (Fig. 6), refined as every worst-over-travel quantity is
+    (:func:`flexmotion.gantry.design._worst_over_travel`): (1 + 1.5β)/((1 + β) l) when the
+    travel holds midspan."""
+    fun = lambda xi: np.abs(cf.rotational_error(xi, beta, 0.0, 1.0, g.length))   # noqa: E731
+    return _worst_over_travel(fun, g, True, 201, True)[0]
+
+
 def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n_modes: int = 3,
                fe_elements: int = fe.MODAL_ELEMENTS, progress=None, settling_time=None) -> DesignStudy:
     """Fig. 10 with every method, then the design evaluated at the chosen β.
 
     With a settling-time requirement, ``settling_time`` (β → settling time [s], inf when the
     move does not settle; :class:`flexmotion.gantry.sweep.SettlingCriterion`) gives the
-    settling bound, found once and added to every method's window."""
+    settling bound, found once and added to every method's window.
+
+    A numerical failure (an overflow, a singular matrix) or a result that is not finite raises
+    :class:`SolverError` naming the inputs most likely responsible."""
+    try:
+        with np.errstate(all="ignore"):     # what overflows is reported below, as a failure
+            study = _run_design(g, req, design_beta, n_modes, fe_elements, progress, settling_time)
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise SolverError(f"design: numerical failure ({type(exc).__name__}: {exc}) with beam length {g.length:g} m, "
+                          f"EI {g.EI:g} N*m^2, mass_per_length {g.beam.mass_per_length:g} kg/m, head mass "
+                          f"{g.head_mass:g} kg") from None
+    _check_finite(study)
+    return study
+
+
+def _check_finite(study: DesignStudy) -> None:
+    """SolverError unless the numbers of the design point are finite (the driving forces may
+    be inf: a self-locking carriage, reported as such)."""
+    p = study.point
+    groups = (("the natural frequencies", "beam and head.mass",
+               [p.frequencies_fe_hz, p.frequencies_bare_exact_hz, p.frequencies_harris_hz,
+                study.clamped_fundamental_hz, study.bare_clamped_fundamental_hz]),
+              ("the head error", "requirements.sync_error_normal and requirements.acceleration",
+               [p.head_error_cf, p.head_error_fe]),
+              ("the joint torque", "requirements.mismatch_abnormal and requirements.acceleration",
+               [p.joint_torque_cf, p.joint_torque_fe]),
+              ("the rotation per mismatch", "beam.length", [p.rotation_per_mismatch_max]))
+    for what, keys, values in groups:
+        if not all(np.all(np.isfinite(np.asarray(v, float))) for v in values):
+            raise SolverError(f"design: {what} at beta = {p.beta:.4g} is not finite; the inputs most likely "
+                              f"responsible: {keys}")
+
+
+def _run_design(g: Gantry, req: Requirements, design_beta: float | None, n_modes: int, fe_elements: int,
+                progress, settling_time) -> DesignStudy:
     windows, timings = {}, {}
     extra = {}
     sb = None

@@ -20,23 +20,43 @@ from ..gantry.design import Requirements
 from ..gantry.fe import GantryBeam
 from ..gantry.system import STANDARD_GRAVITY, Gantry
 from .errors import InputError
-from .schema import Finite, NonNegative, Positive, Strict, describe, read_toml
+from .limits import check_grid
+from .schema import MASS_RATIO, NonNegative, Strict, bounded, describe, in_range, quantity, read_toml
 
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 BetaValue = Annotated[float, Field(ge=0)]  # inf allowed: clamped joints
 
+# The ranges (schema.py). The paper's chip mounter: a 1.2 m beam of EI 7e5 N m^2 and 30 kg/m, a
+# 20 kg head, errors of tens of micrometres, 40 m/s^2, 500 N m; its drives: 12 kg carriages, a
+# 20 mm lead, 1e8 N/m, a 10 kHz servo. The ranges reach from a millimetre stage to a kilometre
+# span and far beyond any drive built.
+LENGTH = (1e-3, 1e3)           # m: the beam
+EI_RANGE = (1e-6, 1e14)        # N m^2: a 1 mm wire of rubber to a bridge girder
+MASS_PER_LENGTH = (1e-6, 1e6)  # kg/m
+DIMENSION = (1e-6, 1e2)        # m: a section's sides and walls
+OFFSET = (-1e3, 1e3)           # m: lever arms (head offsets, carriage geometry)
+ERROR = (0.0, 1.0)             # m: synchronous error, mismatch (the beam theory is linear)
+MASS = (1e-3, 1e6)             # kg: a carriage
+FORCE = (0.0, 1e9)             # N
+DAMPING = (0.0, 1e9)           # N s/m
+SPEED = (1e-6, 1e3)            # m/s: moves
+ACCELERATION = (1e-6, 1e6)     # m/s^2
+JERK = (1e-6, 1e9)             # m/s^3
+DURATION = (0.0, 1e4)          # s: delays, rests, output steps (the grid must fit in memory too)
+SCALE = (0.0, 100.0)           # factors of the mismatch between the axes [-]
+
 
 class MaterialConfig(Strict):
-    E: Positive = Field(description="Young's modulus [Pa]")
-    rho: Positive = Field(description="density [kg/m^3]")
+    E: float = quantity("Young's modulus", "Pa", 1e3, 1e13)
+    rho: float = quantity("density", "kg/m^3", 0.1, 1e5)
 
 
 class SectionConfig(Strict):
     shape: Literal["rectangle", "box", "tube"]
-    b: Positive | None = Field(None, description="width [m] (rectangle, box)")
-    h: Positive | None = Field(None, description="depth in the bending plane [m] (rectangle, box)")
-    t: Positive | None = Field(None, description="wall thickness [m] (box, tube)")
-    D: Positive | None = Field(None, description="outer diameter [m] (tube)")
+    b: float | None = quantity("width (rectangle, box)", "m", *DIMENSION, None)
+    h: float | None = quantity("depth in the bending plane (rectangle, box)", "m", *DIMENSION, None)
+    t: float | None = quantity("wall thickness (box, tube)", "m", *DIMENSION, None)
+    D: float | None = quantity("outer diameter (tube)", "m", *DIMENSION, None)
 
     @model_validator(mode="after")
     def _needs(self):
@@ -51,9 +71,11 @@ class SectionConfig(Strict):
 
 
 class BeamConfig(Strict):
-    length: Positive = Field(description="X-beam length between the joints [m]")
-    EI: Positive | None = Field(None, description="bending stiffness in the motion plane [N m^2]")
-    mass_per_length: Positive | None = Field(None, description="[kg/m]")
+    """The X-beam: EI and mass_per_length, or a section and a material that give them (within
+    the same ranges)."""
+    length: float = quantity("X-beam length between the joints", "m", *LENGTH)
+    EI: float | None = quantity("bending stiffness in the motion plane", "N m^2", *EI_RANGE, None)
+    mass_per_length: float | None = quantity("mass per length", "kg/m", *MASS_PER_LENGTH, None)
     section: SectionConfig | None = None
     material: MaterialConfig | None = None
 
@@ -76,18 +98,26 @@ class BeamConfig(Strict):
         s = self.section
         try:
             if s.shape == "rectangle":
-                return Section.rectangle(m, s.b, s.h)
-            if s.shape == "box":
-                return Section.box(m, s.b, s.h, s.t)
-            return Section.tube(m, s.D, s.t)
+                sec = Section.rectangle(m, s.b, s.h)
+            elif s.shape == "box":
+                sec = Section.box(m, s.b, s.h, s.t)
+            else:
+                sec = Section.tube(m, s.D, s.t)
         except ValueError as exc:
             raise InputError(f"beam.section: {exc}") from None
+        for name, value, (lo, hi), unit in (("EI", sec.EI, EI_RANGE, "N m^2"),
+                                            ("mass_per_length", sec.mass_per_length, MASS_PER_LENGTH, "kg/m")):
+            if not lo <= value <= hi:
+                raise InputError(f"beam.section: gives {name} = {value:.3g} {unit} with this material, outside "
+                                 f"[{lo:g}, {hi:g}] {unit}")
+        return sec
 
 
 class HeadConfig(Strict):
-    mass: NonNegative = Field(description="head mass [kg]")
-    offset_y: Finite = Field(0.0, description="offset of the head's mass centre from the shear centre in y [m] (Eq. 15)")
-    offset_z: Finite = Field(0.0, description="offset in z [m] (Eq. 15)")
+    mass: float = quantity("head mass", "kg", 0.0, 1e6)
+    offset_y: float = quantity("offset of the head's mass centre from the shear centre in y (Eq. 15)", "m",
+                               *OFFSET, 0.0)
+    offset_z: float = quantity("offset in z (Eq. 15)", "m", *OFFSET, 0.0)
     travel: Annotated[list[Fraction], Field(min_length=2, max_length=2)] = Field(
         [0.0, 1.0], description="head travel as [start, end] fractions of the length")
 
@@ -100,25 +130,26 @@ class HeadConfig(Strict):
 
 
 class RequirementsConfig(Strict):
-    bandwidth_hz: Positive
-    head_error_limit: Positive = Field(description="[m]")
-    sync_error_normal: NonNegative = Field(description="[m]")
-    acceleration: NonNegative = Field(description="[m/s^2]")
-    mismatch_abnormal: NonNegative = Field(description="[m]")
-    torque_limit: Positive = Field(description="[N m]")
-    settling_time_limit: Positive | None = Field(
-        None, description="settling time of the head error into +-settling_band after the [move] [s] (optional)")
-    settling_band: Positive = Field(5e-6, description="settling band of the head error [m]")
+    bandwidth_hz: float = quantity("required fundamental frequency", "Hz", 0.0, 1e6, lo_open=True)
+    head_error_limit: float = quantity("head position error allowed during motion", "m", 1e-12, 1.0)
+    sync_error_normal: float = quantity("synchronous error in normal operation", "m", *ERROR)
+    acceleration: float = quantity("maximum acceleration", "m/s^2", 0.0, 1e4)
+    mismatch_abnormal: float = quantity("mismatch allowed in abnormal operation", "m", *ERROR)
+    torque_limit: float = quantity("allowable joint torque", "N m", 1e-6, 1e12)
+    settling_time_limit: float | None = quantity(
+        "settling time of the head error into +-settling_band after the [move] (optional)", "s", *DURATION, None,
+        lo_open=True)
+    settling_band: float = quantity("settling band of the head error", "m", 1e-12, 1.0, 5e-6)
 
 
 class CarriageConfig(Strict):
-    d: Positive = Field(description="LM block spacing along y [m]")
-    e: NonNegative = Field(description="ball-screw offset from the LM rail in x [m]")
-    s: Finite = Field(description="ball-screw height above the LM blocks [m]")
-    h: Finite = Field(description="joint height above the LM blocks [m]")
-    c: Finite = Field(description="nut distance from the blocks' centre along y [m]")
-    mu: NonNegative = Field(description="LM-guide friction coefficient [-]")
-    K_c: NonNegative = Field(description="roll moment to friction load factor [1/m]")
+    d: float = quantity("LM block spacing along y", "m", 1e-4, OFFSET[1])
+    e: float = quantity("ball-screw offset from the LM rail in x", "m", 0.0, OFFSET[1])
+    s: float = quantity("ball-screw height above the LM blocks", "m", *OFFSET)
+    h: float = quantity("joint height above the LM blocks", "m", *OFFSET)
+    c: float = quantity("nut distance from the blocks' centre along y", "m", *OFFSET)
+    mu: float = quantity("LM-guide friction coefficient", "", 0.0, 10.0)
+    K_c: float = quantity("roll moment to friction load factor", "1/m", 0.0, 1e6)
     lm_roll_capacity: Annotated[float, Field(gt=0)] = Field(math.inf, description="roll moment the guide takes [N m]")
 
     @model_validator(mode="after")
@@ -143,23 +174,26 @@ class ReferenceConfig(Strict):
     note: str = ""
 
 
-Pair = Annotated[list[Finite], Field(min_length=2, max_length=2)]
-PositivePair = Annotated[list[Positive], Field(min_length=2, max_length=2)]
-NonNegativePair = Annotated[list[NonNegative], Field(min_length=2, max_length=2)]
+def Pair(lo: float, hi: float, *, lo_open: bool = False):
+    """[axis 1, axis 2], each a finite number in [lo, hi] (in (lo, hi] with ``lo_open``)."""
+    return Annotated[list[bounded(lo, hi, lo_open=lo_open)], Field(min_length=2, max_length=2)]
+
+
 PositiveOrInf = Annotated[float, Field(gt=0)]
 
 
 class DriveConfig(Strict):
     """Both Y-axis drives (docs/gantry_dynamics.md)."""
     type: Literal["ball_screw", "direct"] = Field(description="ball screw or direct (linear motor)")
-    carriage_mass: Positive = Field(description="moving mass of one carriage [kg]")
-    lead: Positive | None = Field(None, description="ball-screw lead [m/rev]")
-    rotor_inertia: NonNegative | None = Field(None, description="motor, coupling and screw inertia [kg m^2]")
-    stiffness: Positive | None = Field(None, description="axial stiffness motor-carriage [N/m]")
-    damping: NonNegative = Field(0.0, description="axial damping motor-carriage [N s/m]")
-    viscous_friction: NonNegative = Field(0.0, description="viscous friction on the carriage [N s/m]")
-    coulomb_friction: NonNegative = Field(0.0, description="Coulomb friction of the drive on the carriage [N]")
-    friction_velocity: Positive = Field(1e-3, description="regularisation velocity of the Coulomb friction [m/s]")
+    carriage_mass: float = quantity("moving mass of one carriage", "kg", *MASS)
+    lead: float | None = quantity("ball-screw lead", "m/rev", 1e-5, 10.0, None)
+    rotor_inertia: float | None = quantity("motor, coupling and screw inertia", "kg m^2", 1e-9, 1e3, None)
+    stiffness: float | None = quantity("axial stiffness motor-carriage", "N/m", 1.0, 1e13, None)
+    damping: float = quantity("axial damping motor-carriage", "N s/m", *DAMPING, 0.0)
+    viscous_friction: float = quantity("viscous friction on the carriage", "N s/m", *DAMPING, 0.0)
+    coulomb_friction: float = quantity("Coulomb friction of the drive on the carriage", "N", *FORCE, 0.0)
+    friction_velocity: float = quantity("regularisation velocity of the Coulomb friction", "m/s", 0.0, SPEED[1],
+                                        1e-3, lo_open=True)
     lm_friction: bool = Field(False, description="LM-guide friction of the [carriage] model acts on the motion")
     feedback: Literal["scale", "motor", "dual"] | None = Field(
         None, description="position feedback: linear scale, motor encoder, or dual (default: dual for a ball screw, scale for direct)")
@@ -195,15 +229,16 @@ class DriveConfig(Strict):
 class ServoConfig(Strict):
     """The two axes' servo loops (flexmotion.gantry.servo)."""
     scheme: Literal["independent", "master_slave", "cross_coupled"] = "independent"
-    coupling_gain: NonNegative | None = Field(None, description="cross-coupling gain k_c [-] (cross_coupled only)")
-    sample_rate_hz: Positive = Field(description="servo sample rate [Hz]")
-    bandwidth_hz: Positive | None = Field(None, description="target closed-loop bandwidth [Hz] (or kp, ki, kd)")
-    damping: Positive = Field(0.7, description="target closed-loop damping ratio [-]")
-    integral_ratio: NonNegative = Field(0.25, description="integral pole as a fraction of the bandwidth [-]")
-    kp: Positive | None = Field(None, description="proportional gain [N/m]")
-    ki: NonNegative | None = Field(None, description="integral gain [N/(m s)]")
-    kd: NonNegative | None = Field(None, description="derivative gain [N s/m]")
-    derivative_filter_hz: NonNegative = Field(0.0, description="derivative low-pass [Hz] (0: none)")
+    coupling_gain: float | None = quantity("cross-coupling gain k_c (cross_coupled only)", "", 0.0, 1e3, None)
+    sample_rate_hz: float = quantity("servo sample rate", "Hz", 1.0, 1e8)
+    bandwidth_hz: float | None = quantity("target closed-loop bandwidth (or kp, ki, kd)", "Hz", 0.0, 1e7, None,
+                                          lo_open=True)
+    damping: float = quantity("target closed-loop damping ratio", "", 0.0, 100.0, 0.7, lo_open=True)
+    integral_ratio: float = quantity("integral pole as a fraction of the bandwidth", "", 0.0, 100.0, 0.25)
+    kp: float | None = quantity("proportional gain", "N/m", 0.0, 1e15, None, lo_open=True)
+    ki: float | None = quantity("integral gain", "N/(m s)", 0.0, 1e18, None)
+    kd: float | None = quantity("derivative gain", "N s/m", 0.0, 1e12, None)
+    derivative_filter_hz: float = quantity("derivative low-pass (0: none)", "Hz", 0.0, 1e8, 0.0)
     delay_samples: Annotated[int, Field(ge=0, le=20)] = Field(1, description="computation delay [samples]")
     acceleration_feedforward: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 1.0
     velocity_feedforward: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 1.0
@@ -235,11 +270,14 @@ class ServoConfig(Strict):
 
 class MismatchConfig(Strict):
     """What makes the two axes differ: [axis 1, axis 2] each."""
-    gain_scale: PositivePair = Field([1.0, 1.0], description="servo gain factors [-]")
-    friction_scale: NonNegativePair = Field([1.0, 1.0], description="friction factors [-]")
-    load_force: Pair = Field([0.0, 0.0], description="constant force on each carriage, +y [N]")
-    encoder_offset: Pair = Field([0.0, 0.0], description="feedback reads y + offset [m]")
-    command_delay: NonNegativePair = Field([0.0, 0.0], description="command delay [s]")
+    gain_scale: Pair(*SCALE, lo_open=True) = Field([1.0, 1.0], description=in_range(
+        "servo gain factors", "", *SCALE, lo_open=True))
+    friction_scale: Pair(*SCALE) = Field([1.0, 1.0], description=in_range("friction factors", "", *SCALE))
+    load_force: Pair(-FORCE[1], FORCE[1]) = Field([0.0, 0.0], description=in_range(
+        "constant force on each carriage, +y", "N", -FORCE[1], FORCE[1]))
+    encoder_offset: Pair(-ERROR[1], ERROR[1]) = Field([0.0, 0.0], description=in_range(
+        "feedback reads y + offset", "m", -ERROR[1], ERROR[1]))
+    command_delay: Pair(*DURATION) = Field([0.0, 0.0], description=in_range("command delay", "s", *DURATION))
 
 
 ProfileKind = Literal["trapezoidal", "s_curve", "cycloidal"]
@@ -257,10 +295,10 @@ class MoveXConfig(Strict):
     profile: ProfileKind
     start: Fraction = Field(description="start position as a fraction of the beam length")
     end: Fraction = Field(description="end position as a fraction of the beam length")
-    max_velocity: Positive = Field(description="[m/s]")
-    max_acceleration: Positive = Field(description="[m/s^2]")
-    jerk: Positive | None = Field(None, description="[m/s^3] (s_curve)")
-    start_time: NonNegative = Field(0.0, description="[s]")
+    max_velocity: float = quantity("velocity limit", "m/s", *SPEED)
+    max_acceleration: float = quantity("acceleration limit", "m/s^2", *ACCELERATION)
+    jerk: float | None = quantity("jerk limit (s_curve)", "m/s^3", *JERK, None)
+    start_time: float = quantity("start of the head's move", "s", *DURATION, 0.0)
 
     @model_validator(mode="after")
     def _check(self):
@@ -273,12 +311,12 @@ class MoveXConfig(Strict):
 class MoveConfig(Strict):
     """The Y command of both axes (rest to rest in +y) and where the head is."""
     profile: ProfileKind
-    distance: Positive = Field(description="[m]")
-    max_velocity: Positive = Field(description="[m/s]")
-    max_acceleration: Positive = Field(description="[m/s^2]")
-    jerk: Positive | None = Field(None, description="[m/s^3] (s_curve)")
+    distance: float = quantity("stroke of both axes", "m", 1e-9, 1e3)
+    max_velocity: float = quantity("velocity limit", "m/s", *SPEED)
+    max_acceleration: float = quantity("acceleration limit", "m/s^2", *ACCELERATION)
+    jerk: float | None = quantity("jerk limit (s_curve)", "m/s^3", *JERK, None)
     head_position: Fraction | None = Field(None, description="fixed head position as a fraction of the length")
-    t_after: Positive = Field(0.1, description="simulated time after the end of the commands [s]")
+    t_after: float = quantity("simulated time after the end of the commands", "s", *DURATION, 0.1, lo_open=True)
     x: MoveXConfig | None = None
 
     @model_validator(mode="after")
@@ -298,13 +336,15 @@ class DynamicsConfig(Strict):
     damping_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = Field(
         0.02, description="damping ratio of the beam's first mode (stiffness proportional) [-]")
     joint_translational_stiffness: PositiveOrInf = Field(math.inf, description="joint stiffness in y [N/m] (inf: rigid)")
-    head_grid_step: Positive | None = Field(None, description="grid step of a moving head [m] (default l/200)")
-    output_step: Positive | None = Field(None, description="CSV output step [s] (default: every sample)")
+    head_grid_step: float | None = quantity("grid step of a moving head (default l/200; the grid must fit in "
+                                            "memory, see io/limits.py)", "m", 0.0, LENGTH[1], None, lo_open=True)
+    output_step: float | None = quantity("CSV output step (default: every sample)", "s", *DURATION, None,
+                                         lo_open=True)
 
 
 class GantryConfig(Strict):
     title: str = "gantry"
-    gravity: Positive = STANDARD_GRAVITY
+    gravity: float = quantity("gravity", "m/s^2", 0.0, 1e3, STANDARD_GRAVITY, lo_open=True)
     beam: BeamConfig
     head: HeadConfig
     requirements: RequirementsConfig
@@ -378,10 +418,33 @@ class GantryConfig(Strict):
         dyn = self.dynamics
         options = DynamicsOptions(dyn.n_elements, dyn.damping_ratio, dyn.joint_translational_stiffness,
                                   dyn.head_grid_step)
-        return DynamicSetup(g, drive, servo, move,
-                            Mismatch(tuple(mm.gain_scale), tuple(mm.friction_scale), tuple(mm.load_force),
-                                     tuple(mm.encoder_offset), tuple(mm.command_delay)),
-                            options, self.requirements.settling_band)
+        setup = DynamicSetup(g, drive, servo, move,
+                             Mismatch(tuple(mm.gain_scale), tuple(mm.friction_scale), tuple(mm.load_force),
+                                      tuple(mm.encoder_offset), tuple(mm.command_delay)),
+                             options, self.requirements.settling_band)
+        self._check_grids(setup)
+        return setup
+
+    def _check_grids(self, setup) -> None:
+        """Refuse, before anything is allocated, a simulation whose time grid or head grid would
+        not fit in memory (io/limits.py). Each sample holds the closed-loop state, about four
+        numbers per beam node plus the drives' and servos' (68 for 12 elements), with the
+        outputs and histories; each head position of the grid its loop matrices."""
+        states = 4 * (self.dynamics.n_elements + 1) + 16
+        rate, t_stop, mv = self.servo.sample_rate_hz, setup.t_stop, setup.move
+        parts = [f"the Y move {mv.y.duration:.3g} s", f"mismatch.command_delay {max(setup.mismatch.command_delay):g} s",
+                 f"move.t_after {mv.t_after:g} s"]
+        if mv.x is not None:
+            parts.insert(1, f"the head's move ending at {mv.x.end_time:.3g} s")
+        check_grid("servo.sample_rate_hz", t_stop * rate,
+                   f"{rate:g} Hz over the {t_stop:.3g} s simulated ({', '.join(parts)})", 2 * states + 40)
+        x = self.move.x
+        if x is not None:
+            from ..gantry.dynamics import head_grid_step
+            span = abs(x.end - x.start) * self.beam.length
+            step = head_grid_step(setup.options, self.beam.length)
+            check_grid("dynamics.head_grid_step", span / step, f"{step:g} m over the head's {span:.3g} m move",
+                       2 * states**2, "grid points")
 
 
 def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
@@ -389,11 +452,15 @@ def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
     try:
         cfg = GantryConfig.model_validate(data)
     except ValidationError as exc:
-        raise InputError(f"{source}: {describe(exc.errors()[0])}") from None
+        raise InputError(f"{source}: {describe(exc.errors()[0], data)}") from None
     try:
-        cfg.beam.to_section()   # the section's own geometry checks (wall thickness, ...)
+        section = cfg.beam.to_section()   # the section's own geometry checks (wall thickness, ...)
     except InputError as exc:
         raise InputError(f"{source}: {exc}") from None
+    beam_mass = section.mass_per_length * cfg.beam.length
+    if cfg.head.mass > MASS_RATIO * beam_mass:
+        raise InputError(f"{source}: head.mass: {cfg.head.mass:g} kg is more than {MASS_RATIO:g} times the beam's "
+                         f"{beam_mass:.3g} kg (the beam's modes would lose their precision)")
     return cfg
 
 
