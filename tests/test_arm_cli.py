@@ -24,9 +24,9 @@ from flexmotion.cli import main
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SIM_HEADER = "t,q1,q2,dq1,dq2,e1,e2,e3,tip_x,tip_y"   # 2 joints, 2 + 1 modes
-MANAGED = {"sim.csv", "sim.png", "sim.json"}
+MANAGED = {"sim.csv", "sim.png", "sim.json", "run.json"}
 L1 = L2 = 0.75                                          # the example's link lengths [m]
-FAST = {"links.0.elements": "4", "links.1.elements": "4"}  # a quicker model for the runs
+FAST = {"links.1.elements": "4", "links.2.elements": "4"}  # a quicker model for the runs
 
 
 # --- helpers ---------------------------------------------------------------------------------
@@ -79,31 +79,34 @@ def sim_argv(cfg: Path, torques: Path, out_dir: Path, *extra) -> list:
 
 # (edits to the example, the key the message must name, the problem it must state)
 FILE_CASES = [
-    pytest.param(dict(set={"links.0.length": "0"}), "links.0.length", "greater than 0", id="length-zero"),
-    pytest.param(dict(set={"links.1.length": "0.0"}), "links.1.length", "greater than 0", id="length-zero-link2"),
-    pytest.param(dict(set={"links.0.area": "-1"}), "links.0.area", "greater than 0", id="area-negative"),
-    pytest.param(dict(set={"links.1.second_moment": "0"}), "links.1.second_moment", "greater than 0",
+    pytest.param(dict(set={"links.1.length": "0"}), "links.1.length", "greater than or equal to 0.001",
+                 id="length-zero"),
+    pytest.param(dict(set={"links.2.length": "0.0"}), "links.2.length", "greater than or equal to 0.001",
+                 id="length-zero-link2"),
+    pytest.param(dict(set={"links.1.area": "-1"}), "links.1.area", "greater than or equal to 1e-10", id="area-negative"),
+    pytest.param(dict(set={"links.2.second_moment": "0"}), "links.2.second_moment", "greater than or equal to 1e-24",
                  id="second_moment-zero"),
-    pytest.param(dict(set={"links.0.density": "0"}), "links.0.density", "greater than 0", id="density-zero"),
-    pytest.param(dict(set={"links.0.modulus": "-2.1e11"}), "links.0.modulus", "greater than 0",
+    pytest.param(dict(set={"links.1.density": "0"}), "links.1.density", "greater than or equal to 0.1",
+                 id="density-zero"),
+    pytest.param(dict(set={"links.1.modulus": "-2.1e11"}), "links.1.modulus", "greater than or equal to 1000",
                  id="modulus-negative"),
-    pytest.param(dict(set={"links.1.hub_mass": "-1"}), "links.1.hub_mass", "greater than or equal to 0",
+    pytest.param(dict(set={"links.2.hub_mass": "-1"}), "links.2.hub_mass", "greater than or equal to 0",
                  id="hub_mass-negative"),
-    pytest.param(dict(set={"links.0.tip_inertia": "-1"}), "links.0.tip_inertia", "greater than or equal to 0",
+    pytest.param(dict(set={"links.1.tip_inertia": "-1"}), "links.1.tip_inertia", "greater than or equal to 0",
                  id="tip_inertia-negative"),
-    pytest.param(dict(set={"links.0.length": "nan"}), "links.0.length", "finite number", id="length-nan"),
-    pytest.param(dict(set={"links.0.elements": "0"}), "links.0.elements", "greater than or equal to 1",
+    pytest.param(dict(set={"links.1.length": "nan"}), "links.1.length", "finite number", id="length-nan"),
+    pytest.param(dict(set={"links.1.elements": "0"}), "links.1.elements", "greater than or equal to 1",
                  id="elements-zero"),
-    pytest.param(dict(set={"links.0.elements": "10", "links.0.modes": "21"}), "links.0",
+    pytest.param(dict(set={"links.1.elements": "10", "links.1.modes": "21"}), "links.1",
                  "modes = 21 is more than the 20", id="modes-more-than-FE-model"),
-    pytest.param(dict(set={"links.0.modes": "1.5"}), "links.0.modes", "valid integer", id="modes-not-integer"),
-    pytest.param(dict(set={"links.0.modes": "-1"}), "links.0.modes", "greater than or equal to 1",
+    pytest.param(dict(set={"links.1.modes": "1.5"}), "links.1.modes", "valid integer", id="modes-not-integer"),
+    pytest.param(dict(set={"links.1.modes": "-1"}), "links.1.modes", "greater than or equal to 1",
                  id="modes-negative"),
-    pytest.param(dict(set={"links.0.modes": "0"}), "links.0.modes", "greater than or equal to 1",
+    pytest.param(dict(set={"links.1.modes": "0"}), "links.1.modes", "greater than or equal to 1",
                  id="modes-zero"),
     pytest.param(dict(add={"model.damping": "rayleigh = [0.1, 1e-4]"}, set={"model.damping.modal_ratio": "0.02"}),
                  "model.damping", "not both", id="damping-both-kinds"),
-    pytest.param(dict(add={"links.1": "colour = 1"}), "links.1.colour", "unknown key", id="unknown-key-in-links"),
+    pytest.param(dict(add={"links.2": "colour = 1"}), "links.2.colour", "unknown key", id="unknown-key-in-links"),
     pytest.param(dict(add={"model": "colour = 1"}), "model.colour", "unknown key", id="unknown-key-in-model"),
     pytest.param(dict(add={"model.damping": "ratio = 0.1"}), "model.damping.ratio", "unknown key",
                  id="unknown-key-in-damping"),
@@ -119,10 +122,10 @@ FILE_CASES = [
                  id="q0-wrong-length"),
     pytest.param(dict(set={"move.elbow_guess": "[0.5]"}), "move.elbow_guess", "1 angles for 2 links",
                  id="elbow_guess-wrong-length"),
-    pytest.param(dict(remove=["links.0", "links.1"], add={"": "links = []"}), "links", "at least 1 item",
+    pytest.param(dict(remove=["links.1", "links.2"], add={"": "links = []"}), "links", "at least 1 item",
                  id="empty-links-list"),
-    pytest.param(dict(remove=["links.0", "links.1"]), "links", "required key is missing", id="no-links"),
-    pytest.param(dict(remove=["links.0.length"]), "links.0.length", "required key is missing",
+    pytest.param(dict(remove=["links.1", "links.2"]), "links", "required key is missing", id="no-links"),
+    pytest.param(dict(remove=["links.1.length"]), "links.1.length", "required key is missing",
                  id="missing-length"),
 ]
 
@@ -329,13 +332,13 @@ def test_console_script_bad_input(tmp_path):
     """The installed ``flexmotion`` script (not only main()): exit status 2, no traceback."""
     exe = shutil.which("flexmotion") or str(Path(sys.executable).parent / "flexmotion")
     assert Path(exe).exists(), "the flexmotion console script is not installed"
-    cfg = write_example(tmp_path, set={"links.0.length": "0"})
+    cfg = write_example(tmp_path, set={"links.1.length": "0"})
     torques = write_torques(tmp_path, GOOD_TORQUES)
     out_dir = tmp_path / "out"
     proc = subprocess.run([exe, "arm", "simulate", str(cfg), "--torques", str(torques), "--out", str(out_dir)],
                           capture_output=True, text=True, timeout=120)
-    assert_bad_input(proc.returncode, proc.stdout, proc.stderr, names="links.0.length",
-                     problem="greater than 0", out_path=out_dir)
+    assert_bad_input(proc.returncode, proc.stdout, proc.stderr, names="links.1.length",
+                     problem="greater than or equal to 0.001", out_path=out_dir)
 
 
 # --- good input: rigid-torques -------------------------------------------------------------------
@@ -527,7 +530,7 @@ def test_simulate_rerun_into_same_out(sim_run, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("edits, torques_text, extra", [
-    pytest.param(dict(set={"links.0.length": "0"}), GOOD_TORQUES, [], id="bad-file"),
+    pytest.param(dict(set={"links.1.length": "0"}), GOOD_TORQUES, [], id="bad-file"),
     pytest.param({}, "t,tau1,tau2\n0,0,0\n0.1,nan,0\n", [], id="bad-torques"),
     pytest.param({}, GOOD_TORQUES, ["--dt-out", "0"], id="bad-dt-out"),
     pytest.param({}, GOOD_TORQUES, ["--q0", "1,2,3"], id="bad-q0"),

@@ -15,7 +15,7 @@ from flexmotion.arm.trajectory import straight_line
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"
 PRECISE = Path(__file__).resolve().parents[1] / "examples" / "arm_precise.toml"
 # a shorter horizon and coarser links keep the runs quick
-FAST = {"links.0.elements": "4", "links.1.elements": "4", "move.t0": "0.2", "move.duration": "0.6",
+FAST = {"links.1.elements": "4", "links.2.elements": "4", "move.t0": "0.2", "move.duration": "0.6",
         "move.t_after": "0.3", "move.dt": "0.005"}
 FIGURES = [f"fig{n:02d}_{s}.png" for n, s in ((4, "joint_displacement"), (5, "joint_velocity"),
            (6, "joint_acceleration"), (7, "joint_torque"), (8, "tip_path"), (9, "x_position"),
@@ -110,7 +110,7 @@ def test_shooting_reaches_the_direct_optimum(tmp_path, capsys, solved):
 def test_the_papers_two_leg_shooting_fails_plainly(tmp_path, capsys):
     """Midpoint matching from a zero costate on the example's horizon overflows
     (docs/arm_shooting.md): exit 3, the status says so, the outputs are marked."""
-    cfg = edit_toml(EXAMPLE, tmp_path, set={"links.0.elements": "4", "links.1.elements": "4"},
+    cfg = edit_toml(EXAMPLE, tmp_path, set={"links.1.elements": "4", "links.2.elements": "4"},
                     append="shooting = { legs = 2, continuation = false }\n")
     rc, out, err = run(["arm", "solve", cfg, "--method", "shooting", "--out", tmp_path / "o", "--no-figures",
                         "--no-verify", "--quiet"], capsys)
@@ -131,8 +131,8 @@ def test_unconverged_exits_3_and_marks_the_outputs(tmp_path, capsys):
 BAD = [
     (dict(append="[ocp.tolerances]\nposition = 1e-5\nvelocity = 1e-3\nacceleration = 1.0\n"), "ocp", "not both"),
     (dict(remove=["ocp.control_weight"]), "control_weight", "required"),
-    (dict(set={"ocp.position_weight": "-1.0"}), "ocp.position_weight.0", "greater than 0"),
-    (dict(set={"ocp.velocity_weight": "[1.0, 0.0]"}), "ocp.velocity_weight.1", "greater than 0"),
+    (dict(set={"ocp.position_weight": "-1.0"}), "ocp.position_weight", "greater than or equal to 1e-20"),
+    (dict(set={"ocp.velocity_weight": "[1.0, 0.0]"}), "ocp.velocity_weight.2", "greater than or equal to 1e-20"),
     (dict(set={"ocp.control_weight": "[1.0, 2.0, 3.0]"}), "ocp.control_weight", "3 values for 2 entries"),
     (dict(set={"ocp.control_weight": '"x"'}), "ocp.control_weight", "a number or a list"),
     (dict(set={"ocp.method": '"newton"'}), "ocp.method", "Input should be"),
@@ -164,7 +164,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, edits, n
 def test_unconverged_with_verification_on_skips_it_and_exits_3(tmp_path, capsys):
     """The paper's two legs from λ = 0 overflow: no simulation of a non-solution, exit 3,
     outputs written and marked."""
-    cfg = edit_toml(EXAMPLE, tmp_path, set={"links.0.elements": "4", "links.1.elements": "4"},
+    cfg = edit_toml(EXAMPLE, tmp_path, set={"links.1.elements": "4", "links.2.elements": "4"},
                     append="shooting = { legs = 2, continuation = false }\n")
     rc, out, err = run(["arm", "solve", cfg, "--method", "shooting", "--out", tmp_path / "o", "--no-figures",
                         "--quiet"], capsys)

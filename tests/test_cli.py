@@ -66,12 +66,15 @@ FILE_CASES = [
     pytest.param(dict(add={"beam": "colour = 1"}), "beam.colour", "unknown key", id="unknown-beam.colour"),
     pytest.param(dict(rename={"carriage": "carriages"}), "carriages", "unknown key", id="misspelt-table-carriages"),
     pytest.param(dict(add={"": "titel = 'x'"}), "titel", "unknown key", id="misspelt-top-level-key"),
-    pytest.param(dict(set={"beam.length": "-1.2"}), "beam.length", "greater than 0", id="beam.length-negative"),
-    pytest.param(dict(set={"beam.length": "0"}), "beam.length", "greater than 0", id="beam.length-zero"),
-    pytest.param(dict(set={"beam.length": "0.0"}), "beam.length", "greater than 0", id="beam.length-zero-float"),
-    pytest.param(dict(set={"beam.EI": "0"}), "beam.EI", "greater than 0", id="beam.EI-zero"),
-    pytest.param(dict(set={"beam.EI": "-5"}), "beam.EI", "greater than 0", id="beam.EI-negative"),
-    pytest.param(dict(set={"beam.mass_per_length": "-1.0"}), "beam.mass_per_length", "greater than 0",
+    pytest.param(dict(set={"beam.length": "-1.2"}), "beam.length", "greater than or equal to 0.001",
+                 id="beam.length-negative"),
+    pytest.param(dict(set={"beam.length": "0"}), "beam.length", "greater than or equal to 0.001",
+                 id="beam.length-zero"),
+    pytest.param(dict(set={"beam.length": "0.0"}), "beam.length", "greater than or equal to 0.001",
+                 id="beam.length-zero-float"),
+    pytest.param(dict(set={"beam.EI": "0"}), "beam.EI", "greater than or equal to 1e-06", id="beam.EI-zero"),
+    pytest.param(dict(set={"beam.EI": "-5"}), "beam.EI", "greater than or equal to 1e-06", id="beam.EI-negative"),
+    pytest.param(dict(set={"beam.mass_per_length": "-1.0"}), "beam.mass_per_length", "greater than or equal to 1e-06",
                  id="beam.mass_per_length-negative"),
     pytest.param(dict(set={"analysis.betas": "[0.0, -0.5, 1.0]"}), "analysis.betas", "greater than or equal to 0",
                  id="analysis.betas-negative"),
@@ -208,7 +211,7 @@ def test_console_script_bad_input(tmp_path):
     proc = subprocess.run([exe, "gantry", "design", str(cfg), "--out", str(out_dir)],
                           capture_output=True, text=True, timeout=120)
     assert_bad_input(proc.returncode, proc.stdout, proc.stderr, names="beam.length",
-                     problem="greater than 0", out_dir=out_dir)
+                     problem="greater than or equal to 0.001", out_dir=out_dir)
 
 
 # --- good input: design ----------------------------------------------------------------------

@@ -1,7 +1,9 @@
 """The ``flexmotion`` command.
 
 Bad input ends with a one-line message on stderr naming the field and the problem, and exit
-status 2, with nothing written; a solver that fails exits with status 1.
+status 2, with nothing written; so does an --out that cannot be written, found before any
+computation. A solver that fails exits with status 1, one that does not converge with 3, an
+interrupt (Ctrl-C) with 130. Every output folder gets a run.json (io/provenance.py).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from . import __version__
 from .beam import BeamModelError
 from .gantry.design import SolverError
 from .io.errors import InputError
+from .io.provenance import RunRecord, previous_run
+from .io.writers import OutputError, check_destination
 
 
 def _beta(text: str, name: str = "--beta") -> float:
@@ -37,17 +41,24 @@ def _beta(text: str, name: str = "--beta") -> float:
     return v
 
 
-def _out_folder(out_dir: str) -> Path:
-    """--out as a folder (it may not exist yet, but must not be a file)."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out_dir!r} exists and is not a folder")
-    return out
+def _run() -> RunRecord:
+    """The record of this run (made by main; a fresh one when the group is called directly)."""
+    return click.get_current_context().ensure_object(RunRecord)
+
+
+def _destination(out: str, folder: bool = True) -> Path:
+    """--out, a folder (or a file): checked to be writable before any computation, so that a
+    long run does not fail at its end (OutputError, exit 2), and remembered for the run."""
+    path = Path(out)
+    check_destination(path, folder=folder)
+    _run().destination = path
+    return path
 
 
 def _load(path: str):
     from .io.gantry_config import load_gantry_config
     cfg = load_gantry_config(path)
+    _run().add_input("config", path)
     try:
         return cfg, cfg.gantry(), cfg.requirements_obj()
     except ValueError as exc:
@@ -60,12 +71,12 @@ def cli():
     """Dynamics and design of flexible precision-motion machines."""
 
 
-@cli.group()
+@cli.group(short_help="Dual-drive gantry with compliant joints.")
 def gantry():
     """Dual-drive gantry with compliant joints (Park et al., KSME Int. J. 17(4), 2003)."""
 
 
-@gantry.command()
+@gantry.command(short_help="Admissible window of the stiffness ratio beta (Fig. 10).")
 @click.argument("file")
 @click.option("--out", "out_dir", required=True, help="folder for design.json, report.md and figures")
 @click.option("--quiet", is_flag=True, help="no progress messages")
@@ -75,7 +86,7 @@ def design(file, out_dir, quiet):
     from .io.gantry_report import write_design_outputs
     from .gantry.study import run_design
 
-    out = _out_folder(out_dir)
+    out = _destination(out_dir)
     cfg, g, req = _load(file)
     progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
     settling = None
@@ -88,12 +99,12 @@ def design(file, out_dir, quiet):
                           cfg.analysis.fe_elements, progress, settling)
     ref = cfg.reference.model_dump() if cfg.reference else None
     data = study_to_dict(study, cfg.model_dump(), ref)
-    write_design_outputs(study, data, out, cfg, progress)
+    write_design_outputs(study, data, out, cfg, progress, run=_run())
     click.echo(summary_table(study))
     click.echo(f"\nwrote {Path(out_dir) / 'design.json'}, report.md and figures")
 
 
-@gantry.command()
+@gantry.command(short_help="Natural frequencies against beta and head position.")
 @click.argument("file")
 @click.option("--beta", "betas", multiple=True, help="stiffness ratio (repeatable; default from the file)")
 @click.option("--positions", default=5, show_default=True, help="number of head positions over the travel")
@@ -130,7 +141,7 @@ def modes(file, betas, positions, as_json):
         click.echo(f"{r['beta']:<8.4g}  {bare:<27}  {r['harris_fundamental_hz']:<14.1f}  {fes}")
 
 
-@gantry.command()
+@gantry.command(short_help="Head-error map over the travel at one beta (Eqs. 2-5).")
 @click.argument("file")
 @click.option("--beta", "beta", required=True, help="stiffness ratio beta = k l / (6 EI)")
 @click.option("--positions", default=11, show_default=True, help="number of head positions over the travel")
@@ -195,7 +206,7 @@ def _run_dynamics(path: str, fun, *args):
 
 
 
-@gantry.command("simulate")
+@gantry.command("simulate", short_help="The file's [move] in time: errors, moments, forces.")
 @click.argument("file")
 @click.option("--out", "out_dir", required=True, help="folder for timeseries.csv, summary.json and figures")
 @click.option("--beta", "beta", default=None, help="stiffness ratio (default: [dynamics] beta of the file)")
@@ -205,7 +216,7 @@ def gantry_simulate(file, out_dir, beta, quiet):
     from .gantry.dynamics import check_friction_step, simulate as run
     from .io.gantry_dynamics_output import simulation_text, write_simulation_outputs
 
-    out = _out_folder(out_dir)
+    out = _destination(out_dir)
     cfg, _, _ = _load(file)
     setup = _dynamic_setup(cfg, file, "gantry simulate")
     if beta is not None:
@@ -222,12 +233,12 @@ def gantry_simulate(file, out_dir, beta, quiet):
     if progress:
         progress(f"simulating {setup.t_stop:.3g} s at beta = {b:.4g}")
     res = _run_dynamics(file, run, setup, b)
-    write_simulation_outputs(res, cfg, out, step, progress)
+    write_simulation_outputs(res, cfg, out, step, progress, run=_run())
     click.echo(simulation_text(res))
     click.echo(f"wrote {out / 'timeseries.csv'}, summary.json and figures")
 
 
-@gantry.command("sweep")
+@gantry.command("sweep", short_help="The simulated move over a range of beta.")
 @click.argument("file")
 @click.option("--beta", "beta_range", required=True, help="LO:HI:N: N values of beta (geometric if LO > 0)")
 @click.option("--out", "out_dir", required=True, help="folder for sweep.csv, sweep.json and sweep.png")
@@ -237,7 +248,7 @@ def gantry_sweep(file, beta_range, out_dir, quiet):
     from .gantry.sweep import beta_sweep, parse_beta_range
     from .io.gantry_dynamics_output import sweep_text, write_sweep_outputs
 
-    out = _out_folder(out_dir)
+    out = _destination(out_dir)
     try:
         betas = parse_beta_range(beta_range)
     except ValueError as exc:
@@ -252,12 +263,12 @@ def gantry_sweep(file, beta_range, out_dir, quiet):
         with click.progressbar(length=len(betas), label="beta sweep", file=sys.stderr,
                                item_show_func=lambda b: None if b is None else f"beta = {b:.4g}") as bar:
             sweep = _run_dynamics(file, beta_sweep, setup, betas, lambda i, b: bar.update(1, b))
-    write_sweep_outputs(sweep, cfg, out, req.settling_time_limit)
+    write_sweep_outputs(sweep, cfg, out, req.settling_time_limit, run=_run())
     click.echo(sweep_text(sweep))
     click.echo(f"wrote {out / 'sweep.csv'}, sweep.json and sweep.png ({len(betas)} moves in {sweep.wall_time_s:.2f} s)")
 
 
-@cli.group()
+@cli.group(short_help="Planar n-link flexible robot arm.")
 def arm():
     """Planar n-link flexible arm (Kim & Lee): model, simulation, inverse dynamics by optimal control."""
 
@@ -266,6 +277,7 @@ def _load_arm(path: str):
     from .arm.model import ArmModel
     from .io.arm_config import load_arm_config
     cfg = load_arm_config(path)
+    _run().add_input("config", path)
     return cfg, ArmModel(cfg.link_specs(), cfg.options())
 
 
@@ -287,17 +299,15 @@ def _positive_option(value, name: str) -> float | None:
     return float(value)
 
 
-@arm.command("rigid-torques")
+@arm.command("rigid-torques", short_help="Rigid-model torques along the file's [move].")
 @click.argument("file")
 @click.option("--out", "out_file", required=True, help="CSV to write: t, tau1..tauN")
 def rigid_torques_cmd(file, out_file):
     """Rigid-model inverse-dynamics torques for the file's [move] (Eqs. 3.1, 4.1-4.4)."""
     from .arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques
-    from .io.writers import write_csv
+    from .io.writers import OutputFile, write_csv
 
-    target = Path(out_file)
-    if target.is_dir():
-        raise InputError(f"--out: {out_file!r} is a folder; give a CSV file name")
+    target = _destination(out_file, folder=False)
     cfg, model = _load_arm(file)
     if cfg.move is None:
         raise InputError(f"{file}: move: required for rigid-torques")
@@ -311,15 +321,13 @@ def rigid_torques_cmd(file, out_file):
         raise InputError(f"{file}: move: {exc}") from None
     tau = rigid_torques(model, q, qd, qdd)
     head = ["t"] + [f"tau{i + 1}" for i in range(model.n_joints)]
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.tmp")
-    write_csv(tmp, head, np.column_stack([t, tau]))
-    tmp.replace(target)
+    with OutputFile(target, run=_run()) as tmp:
+        write_csv(tmp, head, np.column_stack([t, tau]))
     click.echo(f"wrote {out_file}: {t.size} samples, max |tau| = "
                + ", ".join(f"{v:.3f}" for v in np.abs(tau).max(axis=0)) + " N*m")
 
 
-@arm.command()
+@arm.command(short_help="Forward simulation under given joint torques.")
 @click.argument("file")
 @click.option("--torques", "torque_file", required=True, help="CSV with columns t, tau1..tauN")
 @click.option("--out", "out_dir", required=True, help="folder for sim.csv and the figure")
@@ -334,12 +342,14 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
     from .arm.simulate import SimulationError, simulate as run
     from .arm.trajectory import ReachError, rigid_ik
     from .io.arm_config import load_torques
+    from .io.provenance import RUN_FILE
     from .io.writers import OutputFolder, dumps, write_csv
     from .plots.arm import simulation_figure
 
-    out = _out_folder(out_dir)
+    out = _destination(out_dir)
     cfg, model = _load_arm(file)
     t_s, tau_s = load_torques(torque_file, model.n_joints)
+    _run().add_input("torques", torque_file)
     t_end = _positive_option(t_end, "--t-end") or float(t_s[-1])
     if t_end <= 0:
         raise InputError(f"{torque_file}: the torques end at t = {t_s[-1]:g} s; give --t-end")
@@ -353,14 +363,14 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
             q0_r = rigid_ik(model, cfg.move.start, cfg.move.ik_guess(model.n_joints)).tolist()
         except ReachError as exc:
             raise InputError(f"{file}: move.start: {exc}") from None
-    else:
-        q0_r = [0.0] * model.n_joints
+    else:   # no silent default pose: the arm would start wherever [0, 0, ...] puts it
+        raise InputError(f"--q0: required, {file} has neither [move] (whose start gives q0) nor model.q0")
     try:
         res = run(model, t_s, tau_s, q0_r, t_end, dt_out, integrator=integrator, jit=jit)
     except SimulationError as exc:
         raise SolverError(f"simulation: {exc}") from None
     head, data = res.columns()
-    with OutputFolder(out, managed=("sim.csv", "sim.png", "sim.json")) as tmp:
+    with OutputFolder(out, managed=("sim.csv", "sim.png", "sim.json", RUN_FILE), run=_run()) as tmp:
         write_csv(tmp / "sim.csv", head, data)
         simulation_figure(res, cfg.title).savefig(tmp / "sim.png", dpi=110)
         (tmp / "sim.json").write_text(dumps({"wall_time_s": res.wall_time_s, "t_end_s": t_end,
@@ -373,7 +383,7 @@ class Unconverged(Exception):
     """The optimal-control solver did not converge (exit status 3); outputs are marked so."""
 
 
-@arm.command()
+@arm.command(short_help="Optimal joint trajectories and feed-forward torques.")
 @click.argument("file")
 @click.option("--method", type=click.Choice(["direct", "shooting"]), default=None,
               help="direct (Hermite-Simpson + Gauss-Newton SQP, fast) or shooting (the paper's); default [ocp].method")
@@ -386,9 +396,10 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
     from .arm.shooting import ShootingCostError
     from .arm.solve import RedundantArmError, solve as run
     from .arm.trajectory import ReachError
+    from .io.provenance import RUN_FILE
     from .io.writers import OutputFolder, dumps, write_csv
 
-    out = _out_folder(out_dir)
+    out = _destination(out_dir)
     cfg, model = _load_arm(file)
     if cfg.move is None or cfg.ocp is None:
         raise InputError(f"{file}: {'move' if cfg.move is None else 'ocp'}: required for arm solve")
@@ -407,8 +418,13 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
     figures = ("fig04_joint_displacement", "fig05_joint_velocity", "fig06_joint_acceleration", "fig07_joint_torque",
                "fig08_tip_path", "fig09_x_position", "fig10_x_velocity", "fig11_position_error",
                "fig12_velocity_error")
-    with OutputFolder(out, managed=("trajectory.csv", "summary.json") + tuple(f + ".png" for f in figures)) as tmp:
-        write_csv(tmp / "trajectory.csv", head, data)
+    marks = _unusable_marks(sol, head, data)
+    _run().set_status("non_finite" if any(m.startswith("NOT FINITE") for m in marks) else
+                      "unconverged" if not sol.converged else
+                      "verification_failed" if res.verification_error is not None else "ok")
+    managed = ("trajectory.csv", "summary.json", RUN_FILE) + tuple(f + ".png" for f in figures)
+    with OutputFolder(out, managed=managed, run=_run()) as tmp:
+        write_csv(tmp / "trajectory.csv", head, data, marks)
         (tmp / "summary.json").write_text(dumps(summary) + "\n")
         if not no_figures:
             _solve_figures(res, cfg.title, tmp)
@@ -433,6 +449,18 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
                           f"after {sol.iterations} iterations; outputs in {out} are marked unconverged")
 
 
+def _unusable_marks(sol, head: list[str], data) -> tuple[str, ...]:
+    """The first lines of trajectory.csv when its numbers are not a solution to use."""
+    marks = []
+    if not sol.converged:
+        marks.append(f"NOT CONVERGED: {sol.method} status {sol.status!r}, residual {sol.residual:.3e} "
+                     f"after {sol.iterations} iterations; do not use these torques")
+    bad = [name for name, ok in zip(head, np.isfinite(data).all(axis=0)) if not ok]
+    if bad:
+        marks.append(f"NOT FINITE: non-finite values in {', '.join(bad)}; do not use these torques")
+    return tuple(marks)
+
+
 def _solve_figures(res, title: str, folder: Path) -> None:
     import matplotlib.pyplot as plt
     from .plots.arm_ocp import solution_figures
@@ -451,10 +479,29 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _aborted(run: RunRecord) -> str:
+    """The line after an interrupt: what --out holds now (its previous results, never half)."""
+    dest = run.destination
+    if dest is None:
+        return "flexmotion: aborted"
+    if run.written:
+        return f"flexmotion: aborted after writing {dest}"
+    if dest.is_file() or (dest.is_dir() and any(dest.iterdir())):
+        before = (previous_run(dest) or {}).get("started") if dest.is_dir() else None
+        since = f" (run.json: started {before})" if isinstance(before, str) else ""
+        return f"flexmotion: aborted, nothing written: {dest} still holds the previous run's results{since}"
+    return f"flexmotion: aborted, nothing written to {dest}"
+
+
 def main(argv=None) -> int:
     """Entry point: maps input errors to exit status 2 with a one-line message."""
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    run = RunRecord(argv)
     try:
-        cli.main(args=argv, prog_name="flexmotion", standalone_mode=False)
+        cli.main(args=argv, prog_name="flexmotion", standalone_mode=False, obj=run)
+    except OutputError as exc:
+        click.echo(f"flexmotion: error: --out: {_one_line(exc)}", err=True)
+        return 2
     except InputError as exc:
         click.echo(f"flexmotion: error: {_one_line(exc)}", err=True)
         return 2
@@ -470,9 +517,9 @@ def main(argv=None) -> int:
     except Unconverged as exc:
         click.echo(f"flexmotion: not converged: {_one_line(exc)}", err=True)
         return 3
-    except click.exceptions.Abort:
-        click.echo("flexmotion: aborted", err=True)
-        return 1
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        click.echo(_aborted(run), err=True)
+        return 130
     except click.exceptions.Exit as exc:
         return exc.exit_code
     return 0

@@ -13,19 +13,32 @@ from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
 from ..arm.links import LinkSpec
 from ..arm.model import ArmOptions
+from ..arm.shooting import MAX_LEGS, MAX_STEPS
 from .errors import InputError
-from .schema import Finite, NonNegative, Positive, Strict, describe, read_text, read_toml
+from .limits import check_grid
+from .schema import MASS_RATIO, Strict, bounded, describe, in_range, quantity, read_text, read_toml
+
+# The ranges (schema.py): the paper's links are 0.75 m of steel (A ~ 1e-4 m^2, I ~ 1e-10 m^4)
+# with hubs and tips of 0.5-2 kg; industrial arms carry at most a few tonnes over a few metres.
+MASS = (0.0, 1e4)              # kg: ten tonnes at one joint
+INERTIA = (0.0, 1e4)           # kg m^2
+ANGLE = (-1e3, 1e3)            # rad: 160 turns either way
+COORDINATE = (-1e4, 1e4)       # m: a tip path point (the reach is checked against the links)
+TIME = (0.0, 1e4)              # s: t0, t_after (~3 hours)
+MOVE_TIME = (1e-3, 1e4)        # s: the duration of a move
+Angles = list[bounded(*ANGLE)]
+
 
 class LinkConfig(Strict):
-    length: Positive = Field(description="l [m]")
-    area: Positive = Field(description="A [m^2]")
-    second_moment: Positive = Field(description="I [m^4]")
-    density: Positive = Field(description="rho [kg/m^3]")
-    modulus: Positive = Field(description="E [Pa]")
-    hub_mass: NonNegative = 0.0
-    hub_inertia: NonNegative = 0.0
-    tip_mass: NonNegative = 0.0
-    tip_inertia: NonNegative = 0.0
+    length: float = quantity("l", "m", 1e-3, 100.0)
+    area: float = quantity("A", "m^2", 1e-10, 10.0)
+    second_moment: float = quantity("I", "m^4", 1e-24, 10.0)
+    density: float = quantity("rho", "kg/m^3", 0.1, 1e5)
+    modulus: float = quantity("E", "Pa", 1e3, 1e13)
+    hub_mass: float = quantity("hub mass at the joint", "kg", *MASS, 0.0)
+    hub_inertia: float = quantity("hub rotary inertia", "kg m^2", *INERTIA, 0.0)
+    tip_mass: float = quantity("tip mass", "kg", *MASS, 0.0)
+    tip_inertia: float = quantity("tip rotary inertia", "kg m^2", *INERTIA, 0.0)
     elements: Annotated[int, Field(ge=1, le=500)] = 10
     modes: Annotated[int, Field(ge=1)] = 1
 
@@ -44,7 +57,9 @@ class LinkConfig(Strict):
 
 class DampingConfig(Strict):
     modal_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
-    rayleigh: Annotated[list[NonNegative], Field(min_length=2, max_length=2)] | None = None
+    rayleigh: Annotated[list[bounded(0.0, 1e6)], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="Rayleigh damping (alpha [1/s], beta [s]) of B_ee = alpha M_ee + beta K_ee, "
+                          "each in [0, 1e+06]")
 
     @model_validator(mode="after")
     def _one(self):
@@ -56,27 +71,29 @@ class DampingConfig(Strict):
 class ModelConfig(Strict):
     basis: Literal["loaded", "locked", "cantilever"] = "loaded"
     foreshortening: bool = True
-    gravity: Annotated[list[Finite], Field(min_length=2, max_length=2)] = [0.0, 0.0]
-    q0: list[Finite] | None = Field(None, description="initial joint angles [rad]")
+    gravity: Annotated[list[bounded(-1e3, 1e3)], Field(min_length=2, max_length=2)] = Field(
+        [0.0, 0.0], description=in_range("gravity in the plane of motion (x, y)", "m/s^2", -1e3, 1e3))
+    q0: Angles | None = Field(None, description=in_range("initial joint angles", "rad", *ANGLE))
     damping: DampingConfig = DampingConfig()
 
 
-Point = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+Point = Annotated[list[bounded(*COORDINATE)], Field(min_length=2, max_length=2)]
 
 
 class MoveConfig(Strict):
     """The desired tip path: a straight line with the cycloidal profile, Eqs. (4.1)–(4.4), or a
     polyline (stopping at each via point) or a spline through via points; at rest before t0
     and after t0 + duration. The optimisation horizon is [0, t0 + duration + t_after]."""
-    start: Point
-    end: Point
+    start: Point = Field(description=in_range("tip path start (x, y)", "m", *COORDINATE))
+    end: Point = Field(description=in_range("tip path end (x, y)", "m", *COORDINATE))
     shape: Literal["line", "polyline", "spline"] = "line"
-    via: list[Point] = []
-    t0: NonNegative = 0.0
-    duration: Positive = 1.0
-    t_after: NonNegative = 1.0
-    elbow_guess: list[Finite] | None = None
-    dt: Positive = 0.002
+    via: list[Point] = Field([], description=in_range("via points (x, y)", "m", *COORDINATE))
+    t0: float = quantity("rest before the move", "s", *TIME, 0.0)
+    duration: float = quantity("duration of the move", "s", *MOVE_TIME, 1.0)
+    t_after: float = quantity("rest after the move", "s", *TIME, 1.0)
+    elbow_guess: Angles | None = Field(None, description=in_range("joint angles picking the IK branch", "rad", *ANGLE))
+    dt: float = quantity("output and torque sample step, at most duration/20 (the grid to t_end must fit in "
+                         "memory, see io/limits.py)", "s", 0.0, MOVE_TIME[1] / 20, 0.002, lo_open=True)
 
     @model_validator(mode="after")
     def _via(self):
@@ -101,11 +118,17 @@ class MoveConfig(Strict):
         (the straight one is singular), picking the branch with positive relative angles."""
         return list(self.elbow_guess) if self.elbow_guess is not None else [0.0] + [0.5] * (n_joints - 1)
 
+    def intervals(self, values_per_sample: int = 1) -> int:
+        """Number of steps of :meth:`output_grid`, or an InputError naming move.dt when the
+        grid of ``values_per_sample`` numbers a sample would not fit in memory (io/limits.py)."""
+        n = check_grid("move.dt", self.t_end / self.dt - 1e-9, f"{self.dt:g} s over a {self.t_end:g} s horizon",
+                       values_per_sample)
+        return max(1, n)
+
     def output_grid(self) -> np.ndarray:
         """Uniform samples from 0 to t_end, with the step ``dt`` or just below it so that they
         divide the horizon evenly [s]."""
-        n = max(1, int(np.ceil(self.t_end / self.dt - 1e-9)))
-        return np.linspace(0.0, self.t_end, n + 1)
+        return np.linspace(0.0, self.t_end, self.intervals() + 1)
 
     def path(self):
         from ..arm.trajectory import PolylinePath, SplinePath, StraightPath
@@ -123,44 +146,53 @@ def _as_list(value):
     return value
 
 
-# a diagonal: one value for every entry, or one per entry
-Diagonal = Annotated[list[Positive], Field(min_length=1), BeforeValidator(_as_list)]
+# A weight diagonal: one value for every entry, or one per entry. By Eq. (3.8) a weight is
+# 1/(T tol^2): the tolerances' ranges below over horizons of 1 ms to 3e4 s give weights
+# between 3e-17 and 1e21, inside WEIGHT.
+WEIGHT = (1e-20, 1e24)
+Diagonal = Annotated[list[bounded(*WEIGHT)], Field(min_length=1), BeforeValidator(_as_list)]
+ITERATIONS = Annotated[int, Field(ge=1, le=10_000)]
 
 
 class TolerancesConfig(Strict):
     """Eq. (3.8): weights from the largest allowed tip errors and joint-acceleration change."""
-    position: Positive = Field(description="largest allowed tip position error [m]")
-    velocity: Positive = Field(description="largest allowed tip velocity error [m/s]")
-    acceleration: Positive = Field(description="largest allowed joint acceleration change [rad/s^2]")
+    position: float = quantity("largest allowed tip position error", "m", 1e-9, 1e3)
+    velocity: float = quantity("largest allowed tip velocity error", "m/s", 1e-9, 1e3)
+    acceleration: float = quantity("largest allowed joint acceleration change", "rad/s^2", 1e-6, 1e6)
 
 
 class DirectConfig(Strict):
-    step: Positive | None = Field(None, description="largest collocation interval [s]; default from the dynamics")
+    step: float | None = quantity("largest collocation interval; default from the dynamics (the grid must fit "
+                                  "in memory, see io/limits.py)", "s", 0.0, 1e3, None, lo_open=True)
     compiled: bool = True
-    tol: Positive = Field(1e-7, description="relative KKT stationarity (DirectSolver.solve)")
-    max_iter: Annotated[int, Field(ge=1)] = 50
+    tol: float = quantity("relative KKT stationarity (DirectSolver.solve)", "", 1e-14, 1.0, 1e-7)
+    max_iter: ITERATIONS = 50
 
 
 class ShootingConfig(Strict):
-    step: Positive | None = Field(None, description="RK4 step [s]; default from the Hamiltonian's eigenvalues")
-    legs: Annotated[int, Field(ge=2)] | None = Field(None, description="2 = the paper's midpoint matching")
+    step: float | None = quantity("RK4 step; default from the Hamiltonian's eigenvalues (at most "
+                                  f"{MAX_STEPS} steps)", "s", 0.0, 1e3, None, lo_open=True)
+    legs: Annotated[int, Field(ge=2, le=MAX_LEGS)] | None = Field(
+        None, description=f"2 = the paper's midpoint matching, at most {MAX_LEGS}")
     continuation: bool = Field(True, description="climb the tracking weights if the problem as posed fails")
-    tol: Positive = 1e-9
-    max_iter: Annotated[int, Field(ge=1)] = 30
+    tol: float = quantity("Newton tolerance on the matching conditions", "", 1e-15, 1.0, 1e-9)
+    max_iter: ITERATIONS = 30
 
 
 class VerifyConfig(Strict):
-    pd_bandwidth_hz: Positive | None = Field(None, description="joint PD loop bandwidth [Hz] (default 2)")
-    pd_damping: Positive | None = Field(None, description="joint PD loop damping ratio (default 0.7)")
-    t_settle: NonNegative = Field(0.5, description="simulate this long after the horizon [s]")
+    pd_bandwidth_hz: float | None = quantity("joint PD loop bandwidth (default 2)", "Hz", 0.0, 1e4, None,
+                                             lo_open=True)
+    pd_damping: float | None = quantity("joint PD loop damping ratio (default 0.7)", "", 0.0, 100.0, None,
+                                        lo_open=True)
+    t_settle: float = quantity("simulate this long after the horizon", "s", 0.0, 1e3, 0.5)
 
 
 class OCPConfig(Strict):
     """Inverse kinematics by optimal control, Eqs. (3.6)–(3.8): the weights A_p, A_v and B are
     given (a number for every diagonal entry, or one per entry) or set from [ocp.tolerances]."""
-    position_weight: Diagonal | None = Field(None, description="A_p [1/(m^2 s)]")
-    velocity_weight: Diagonal | None = Field(None, description="A_v [s/m^2]")
-    control_weight: Diagonal | None = Field(None, description="B [s^3/rad^2]")
+    position_weight: Diagonal | None = Field(None, description=in_range("A_p", "1/(m^2 s)", *WEIGHT))
+    velocity_weight: Diagonal | None = Field(None, description=in_range("A_v", "s/m^2", *WEIGHT))
+    control_weight: Diagonal | None = Field(None, description=in_range("B", "s^3/rad^2", *WEIGHT))
     tolerances: TolerancesConfig | None = None
     method: Literal["direct", "shooting"] = "direct"
     direct: DirectConfig = DirectConfig()
@@ -213,7 +245,24 @@ class ArmConfig(Strict):
             raise ValueError(f"model.q0: {len(self.model.q0)} angles for {n} links")
         if self.move and self.move.elbow_guess is not None and len(self.move.elbow_guess) != n:
             raise ValueError(f"move.elbow_guess: {len(self.move.elbow_guess)} angles for {n} links")
+        total = sum(lc.hub_mass + lc.density * lc.area * lc.length + lc.tip_mass for lc in self.links)
+        for i, lc in enumerate(self.links):
+            own = lc.density * lc.area * lc.length
+            if own * MASS_RATIO < total:
+                raise ValueError(f"links.{i + 1}: the link's own mass, {own:.3g} kg (density x area x length), is "
+                                 f"less than 1/{MASS_RATIO:g} of the arm's {total:.3g} kg (its modes would lose "
+                                 "their precision)")
+        if self.move is not None:
+            self.move.intervals(self.values_per_sample())
         return self
+
+    def values_per_sample(self) -> int:
+        """Numbers a sample of the output grid holds in ``arm solve`` (the largest user): q, q̇,
+        q̈ and the state (5 per coordinate), τ, u and the rigid q_r*, q̇_r*, q̈_r* (5 per joint), the
+        tip, its velocity and the desired ones (8), rounded up."""
+        joints = len(self.links)
+        coordinates = joints + sum(lc.modes for lc in self.links)
+        return 5 * coordinates + 6 * joints + 12
 
     def link_specs(self) -> list[LinkSpec]:
         return [lc.spec() for lc in self.links]
@@ -225,18 +274,32 @@ class ArmConfig(Strict):
                           rayleigh=None if d.rayleigh is None else tuple(d.rayleigh))
 
 
+def parse_arm_config(data: dict, source: str = "config") -> ArmConfig:
+    """Validate a parsed TOML mapping; raise :class:`InputError` naming the first bad key."""
+    try:
+        return ArmConfig.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(f"{source}: {describe(exc.errors()[0], data)}") from None
+
+
 def load_arm_config(path: str | Path) -> ArmConfig:
     """Read and validate an arm TOML file."""
-    try:
-        return ArmConfig.model_validate(read_toml(path))
-    except ValidationError as exc:
-        raise InputError(f"{path}: {describe(exc.errors()[0])}") from None
+    return parse_arm_config(read_toml(path), str(path))
 
 
 def csv_rows(path: Path, what: str = "file") -> tuple[list[str], list[tuple[int, list[str]]]]:
-    """The header and the numbered non-blank data rows of a CSV file; no duplicate columns."""
-    text = read_text(path)
-    numbered = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1)
+    """The header and the numbered non-blank data rows of a CSV file; no duplicate columns.
+    Comment lines (``#``) before the header are skipped, but one that marks the numbers as not
+    to be used (an unconverged or non-finite solution, see writers.UNUSABLE_MARKS) is refused."""
+    from .writers import UNUSABLE_MARKS
+    lines = read_text(path).splitlines()
+    first = 0
+    while first < len(lines) and (not lines[first].strip() or lines[first].lstrip().startswith("#")):
+        note = lines[first].strip().lstrip("#").strip()
+        if note.startswith(UNUSABLE_MARKS):
+            raise InputError(f"{path}: line {first + 1}: {note}; refusing the file (delete this line to use it anyway)")
+        first += 1
+    numbered = [(n, r) for n, r in enumerate(csv.reader(lines[first:]), start=first + 1)
                 if r and any(c.strip() for c in r)]
     if not numbered:
         raise InputError(f"{path}: empty {what}")

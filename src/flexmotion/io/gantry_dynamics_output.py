@@ -7,10 +7,11 @@ import math
 from pathlib import Path
 
 from .. import __version__
+from .provenance import RUN_FILE
 from .writers import OutputFolder, dumps, write_csv
 
-SIMULATE_FILES = ("timeseries.csv", "summary.json", "time_histories.png", "settling.png")
-SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png")
+SIMULATE_FILES = ("timeseries.csv", "summary.json", "time_histories.png", "settling.png", RUN_FILE)
+SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png", RUN_FILE)
 
 # the column meanings and units, written into summary.json beside the CSV
 TIMESERIES_COLUMNS = {
@@ -48,12 +49,13 @@ def simulation_summary(res, cfg, csv_step: int) -> dict:
             "csv_every_n_samples": csv_step, "input": cfg.model_dump()}
 
 
-def write_simulation_outputs(res, cfg, out_dir: Path, csv_step: int = 1, progress=None) -> dict:
-    """timeseries.csv, summary.json, time_histories.png and settling.png; returns the summary."""
+def write_simulation_outputs(res, cfg, out_dir: Path, csv_step: int = 1, progress=None, run=None) -> dict:
+    """timeseries.csv, summary.json, time_histories.png, settling.png and (with ``run``, the
+    run's record) run.json; returns the summary."""
     import matplotlib.pyplot as plt
     from ..plots.gantry_dynamics import settling_figure, time_histories_figure
     summary = simulation_summary(res, cfg, csv_step)
-    with OutputFolder(out_dir, managed=SIMULATE_FILES) as tmp:
+    with OutputFolder(out_dir, managed=SIMULATE_FILES, run=run) as tmp:
         names, data = res.columns(csv_step)
         write_csv(tmp / "timeseries.csv", names, data)
         (tmp / "summary.json").write_text(dumps(summary) + "\n")
@@ -67,13 +69,14 @@ def write_simulation_outputs(res, cfg, out_dir: Path, csv_step: int = 1, progres
     return summary
 
 
-def write_sweep_outputs(sweep, cfg, out_dir: Path, settling_limit: float | None = None) -> dict:
-    """sweep.csv, sweep.json and sweep.png; returns the JSON data."""
+def write_sweep_outputs(sweep, cfg, out_dir: Path, settling_limit: float | None = None, run=None) -> dict:
+    """sweep.csv, sweep.json, sweep.png and (with ``run``, the run's record) run.json; returns
+    the JSON data."""
     import matplotlib.pyplot as plt
     from ..plots.gantry_dynamics import sweep_figure
     data = {"flexmotion_version": __version__, "title": cfg.title, **sweep.summary(),
             "settling_time_limit_s": settling_limit, "input": cfg.model_dump()}
-    with OutputFolder(out_dir, managed=SWEEP_FILES) as tmp:
+    with OutputFolder(out_dir, managed=SWEEP_FILES, run=run) as tmp:
         names, rows = sweep.columns()
         write_csv(tmp / "sweep.csv", names, rows)
         (tmp / "sweep.json").write_text(dumps(data) + "\n")

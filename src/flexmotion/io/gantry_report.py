@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from .gantry_output import METHOD_TITLES, bound_keys
+from .provenance import RUN_FILE
 from .writers import OutputFolder, dumps
 
 FIGURES = {
@@ -42,9 +43,9 @@ def _figures(study):
     return figs
 
 
-def write_design_outputs(study, data: dict, out_dir: Path, cfg, progress=None) -> None:
-    """All files of a design run, or none of them."""
-    with OutputFolder(out_dir, managed=("design.json", "report.md", *FIGURES)) as tmp:
+def write_design_outputs(study, data: dict, out_dir: Path, cfg, progress=None, run=None) -> None:
+    """All files of a design run, or none of them (``run``: the run's record, for run.json)."""
+    with OutputFolder(out_dir, managed=("design.json", "report.md", RUN_FILE, *FIGURES), run=run) as tmp:
         (tmp / "design.json").write_text(dumps(data) + "\n")
         made = []
         for name, build in _figures(study).items():
