@@ -505,3 +505,39 @@ def test_arm_rigid_torques_at_the_ends_of_the_ranges(tmp_path, capsys, edits):
     assert rc == 0 and se == "", se
     data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2, comments="#")
     assert np.all(np.isfinite(data)) and data.shape == (1251, 3)
+
+
+# --- sizes: models and tables that would not finish -------------------------------------------
+
+def _arm_with_links(n: int, modes: int) -> dict:
+    data = tomllib.loads(ARM.read_text(encoding="utf-8"))
+    link = dict(data["links"][1], modes=modes, elements=max(10, modes))
+    data["links"] = [dict(link) for _ in range(n)]
+    data.pop("ocp"), data.pop("move")
+    return data
+
+
+@pytest.mark.parametrize("n, modes, key, problem", [
+    (9, 1, "links", "at most 8"),
+    (2, 13, "links.1.modes", "less than or equal to 12"),
+    (4, 10, "links", "44 coordinates (at most 40"),
+])
+def test_arm_models_too_large_to_build_are_refused(n, modes, key, problem):
+    with pytest.raises(InputError) as err:
+        parse_arm_config(_arm_with_links(n, modes), "arm.toml")
+    assert f"arm.toml: {key}" in str(err.value) and problem in str(err.value), str(err.value)
+    parse_arm_config(_arm_with_links(8, 4), "arm.toml")       # 40 coordinates: the largest accepted
+
+
+def test_too_many_via_points_are_refused():
+    data = tomllib.loads(ARM.read_text(encoding="utf-8"))
+    data["move"] |= {"shape": "spline", "via": [[0.9, 0.3 + 0.5 * (k + 1) / 1002] for k in range(1001)]}
+    with pytest.raises(InputError, match=r"arm.toml: move.via: .*at most 1000"):
+        parse_arm_config(data, "arm.toml")
+
+
+@pytest.mark.parametrize("sub, positions", [("modes", "0"), ("modes", "10001"), ("error", "1"), ("error", "10001")])
+def test_head_position_counts_are_bounded(capsys, sub, positions):
+    extra = ["--beta", "1"] if sub == "error" else []
+    rc, out, err = run(["gantry", sub, GANTRY, *extra, "--positions", positions], capsys)
+    assert_bad_input(rc, out, err, names="--positions", problem="must be in [")

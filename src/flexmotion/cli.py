@@ -41,6 +41,15 @@ def _beta(text: str, name: str = "--beta") -> float:
     return v
 
 
+# head positions of a modes or error table: each is an FE solve per beta (about a millisecond)
+MAX_POSITIONS = 10_000
+
+
+def _check_count(value: int, name: str, lo: int, hi: int) -> None:
+    if not lo <= value <= hi:
+        raise InputError(f"{name}: must be in [{lo}, {hi}] (got {value})")
+
+
 def _run() -> RunRecord:
     """The record of this run (made by main; a fresh one when the group is called directly)."""
     return click.get_current_context().ensure_object(RunRecord)
@@ -118,8 +127,7 @@ def modes(file, betas, positions, as_json):
 
     cfg, g, _ = _load(file)
     beta_list = [_beta(b) for b in betas] if betas else list(cfg.analysis.betas)
-    if positions < 1:
-        raise InputError("--positions: must be >= 1")
+    _check_count(positions, "--positions", 1, MAX_POSITIONS)
     n = cfg.analysis.n_modes
     xi = g.travel_grid(positions) if positions > 1 else np.array([sum(g.travel) / 2])
     f0 = ClosedFormMethod(g).clamped_fundamental_hz
@@ -155,8 +163,7 @@ def error(file, beta, positions, as_json):
 
     cfg, g, req = _load(file)
     b = _beta(beta)
-    if positions < 2:
-        raise InputError("--positions: must be >= 2")
+    _check_count(positions, "--positions", 2, MAX_POSITIONS)
     xi = g.travel_grid(positions)
     w_a, P_a = g.inertia_loads(req.acceleration)
     d1, d2 = cf.influence_functions(xi, b)

@@ -29,6 +29,15 @@ MOVE_TIME = (1e-3, 1e4)        # s: the duration of a move
 Angles = list[bounded(*ANGLE)]
 
 
+# The size of the symbolic model grows steeply with its coordinates (joints + modes): measured
+# on the paper's links, building the equations took 2 s for 2 links of 10 modes, 46 s for 3 of
+# 12 and 76 s for 8 of 4, and 2 links of 40 modes ran out of 24 GB. Beyond these the build
+# would not finish, so they are refused.
+MAX_LINKS = 8
+MAX_LINK_MODES = 12
+MAX_COORDINATES = 40
+
+
 class LinkConfig(Strict):
     length: float = quantity("l", "m", 1e-3, 100.0)
     area: float = quantity("A", "m^2", 1e-10, 10.0)
@@ -40,7 +49,8 @@ class LinkConfig(Strict):
     tip_mass: float = quantity("tip mass", "kg", *MASS, 0.0)
     tip_inertia: float = quantity("tip rotary inertia", "kg m^2", *INERTIA, 0.0)
     elements: Annotated[int, Field(ge=1, le=500)] = 10
-    modes: Annotated[int, Field(ge=1)] = 1
+    modes: Annotated[int, Field(ge=1, le=MAX_LINK_MODES)] = Field(
+        1, description=f"elastic modes kept for the link, range [1, {MAX_LINK_MODES}]")
 
     @model_validator(mode="after")
     def _modes(self):
@@ -87,7 +97,8 @@ class MoveConfig(Strict):
     start: Point = Field(description=in_range("tip path start (x, y)", "m", *COORDINATE))
     end: Point = Field(description=in_range("tip path end (x, y)", "m", *COORDINATE))
     shape: Literal["line", "polyline", "spline"] = "line"
-    via: list[Point] = Field([], description=in_range("via points (x, y)", "m", *COORDINATE))
+    via: list[Point] = Field([], max_length=1000,
+                             description=in_range("via points (x, y), at most 1000", "m", *COORDINATE))
     t0: float = quantity("rest before the move", "s", *TIME, 0.0)
     duration: float = quantity("duration of the move", "s", *MOVE_TIME, 1.0)
     t_after: float = quantity("rest after the move", "s", *TIME, 1.0)
@@ -227,13 +238,17 @@ class OCPConfig(Strict):
 class ArmConfig(Strict):
     title: str = "flexible arm"
     model: ModelConfig = ModelConfig()
-    links: Annotated[list[LinkConfig], Field(min_length=1)]
+    links: Annotated[list[LinkConfig], Field(min_length=1, max_length=MAX_LINKS)]
     move: MoveConfig | None = None
     ocp: OCPConfig | None = None
 
     @model_validator(mode="after")
     def _lengths(self):
         n = len(self.links)
+        coordinates = n + sum(lc.modes for lc in self.links)
+        if coordinates > MAX_COORDINATES:
+            raise ValueError(f"links: {n} joints and {coordinates - n} modes are {coordinates} coordinates "
+                             f"(at most {MAX_COORDINATES}: the equations of motion would take too long to build)")
         if self.ocp is not None:
             if self.move is None:
                 raise ValueError("move: required with [ocp]")
