@@ -129,6 +129,7 @@ def ipopt_hermite_simpson(ocp, t):
     return float(out["f"]), Z[:, :nx], Z[:, nx:], nlp.stats()["success"]
 
 
+@pytest.mark.slow
 def test_gauss_newton_sqp_reaches_ipopts_optimum_of_the_same_transcription():
     """IPOPT (exact Hessian, interior point) on an independent symbolic writing of the
     Hermite–Simpson NLP: same cost and trajectories."""

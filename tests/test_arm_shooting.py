@@ -202,6 +202,7 @@ def test_linear_limit_matches_the_exact_lq_solution(model, small):
     assert rel(sol.info["lambda"], lam) < 1e-2
 
 
+@pytest.mark.slow
 def test_linear_limit_rk4_error_is_fourth_order(model, small):
     """Halving the RK4 step divides the costate error (against the exact LQ solution) by 2⁴."""
     ocp, sol = small
@@ -213,6 +214,7 @@ def test_linear_limit_rk4_error_is_fourth_order(model, small):
     assert abs(rate - 4) < 0.25, errors
 
 
+@pytest.mark.slow
 def test_weight_continuation_reaches_the_same_solution(small):
     """Continuation in the tracking weights (a = 0.01, then 1) ends at the problem as posed."""
     ocp, sol = small
@@ -257,6 +259,7 @@ def test_paper_case_agrees_with_direct(paper, direct_same_grid):
     assert rel(sol.u, d.u) < 5e-4
 
 
+@pytest.mark.slow
 def test_paper_case_gap_to_direct_closes_with_the_steps(paper, direct_same_grid):
     """The same optimum: halving the RK4 step (and refining direct fourfold, so that its error
     stays the smaller) shrinks every gap by ≥ 10 (fourth order would be 16)."""
@@ -287,6 +290,7 @@ def test_paper_two_leg_shooting_from_zero_costate_diverges_and_says_so(paper):
     assert sol.residual == np.inf and sol.iterations == 0 and np.isnan(sol.cost)
 
 
+@pytest.mark.slow
 def test_paper_two_leg_shooting_converges_from_direct_with_estimated_costates(paper):
     """A better start for the paper's method: the direct solution, with costates fitted to it
     (``estimate_costates``). Then two legs converge, and to the same discrete optimum as 8 legs;

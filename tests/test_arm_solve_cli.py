@@ -81,6 +81,7 @@ def test_precise_weights_beat_the_rigid_torques_twentyfold(tmp_path, capsys):
     assert opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
 
 
+@pytest.mark.slow
 def test_a_polyline_through_a_via_point_is_followed(tmp_path, capsys):
     """Stopping at the corner: the corner is a break of the grid, and the simulated tip under
     the torques follows the predicted one as on a line."""

@@ -301,6 +301,7 @@ def _copy_of_good_output(design_run, tmp_path) -> Path:
 FAST = dict(add={"analysis": "fe_elements = 20"})  # a quicker design run for the folder tests
 
 
+@pytest.mark.slow
 def test_design_twice_into_same_out_overwrites(design_run, tmp_path, capsys):
     out_dir = _copy_of_good_output(design_run, tmp_path)
     cfg = write_example(tmp_path, set={"title": '"second run"'}, **FAST)
@@ -327,6 +328,7 @@ def test_bad_run_keeps_previous_good_output(design_run, tmp_path, capsys, edits)
     assert snapshot(out_dir) == before
 
 
+@pytest.mark.slow
 def test_failure_while_writing_keeps_previous_output(design_run, tmp_path, capsys, monkeypatch):
     """All or nothing: a run that fails after design.json and some figures were written leaves
     the old folder exactly as it was, and no temporary folder."""
@@ -355,6 +357,7 @@ def test_failure_while_writing_keeps_previous_output(design_run, tmp_path, capsy
     assert not list(tmp_path.glob(".out.*")), "temporary folder left beside --out"
 
 
+@pytest.mark.slow
 def test_design_rerun_leaves_no_stale_figure(design_run, tmp_path, capsys):
     """The folder after a run holds that run's output only: without a carriage there is no
     Fig. 9, so the previous run's fig09 (for another gantry) must not stay beside the new report."""
@@ -377,6 +380,7 @@ def test_design_out_is_an_existing_file(tmp_path, capsys):
     assert target.read_text() == "not a folder\n"
 
 
+@pytest.mark.slow
 def test_design_low_acceleration(tmp_path, capsys):
     """A valid input (the schema allows any acceleration >= 0): a gantry driven at 10 m/s^2
     must design without a solver failure; its worst head error sits at the end of the travel."""

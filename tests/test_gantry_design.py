@@ -133,6 +133,7 @@ def test_restricted_travel_is_less_demanding(example):
     assert part.joint_torque(0.5, req) == pytest.approx(full.joint_torque(0.5, req), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_design_methods_agree_on_a_second_gantry():
     """A different beam and head (not the paper's) so nothing is tuned to the example."""
     g = Gantry(fe.GantryBeam(0.8, Section(EI=2.0e5, mass_per_length=12.0)), 8.0, travel=(0.1, 0.9))
@@ -151,6 +152,7 @@ def _brute_force_admissible(fun, limit, above=False, n=20001):
     return beta, (vals >= limit) if above else (vals <= limit)
 
 
+@pytest.mark.slow
 def test_non_monotone_head_error_gives_the_right_admissible_set(example):
     """Without acceleration the head error is the synchronous part alone, which *rises* with β
     on a short mid travel: the head-error requirement then bounds β from above."""

@@ -110,6 +110,7 @@ def test_simulate_unstable_loop_is_a_solver_failure(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_simulate_moving_head_and_schemes(tmp_path, capsys, simulate_run):
     """The other options run through the command line: a head moving along X, master-slave and
     cross-coupled control, Coulomb and LM friction in the motion."""
@@ -194,6 +195,7 @@ def settling_design(tmp_path_factory):
     return quiet_main(["gantry", "design", cfg, "--out", out, "--quiet"]) + (out, cfg)
 
 
+@pytest.mark.slow
 def test_design_reports_the_settling_bound(settling_design):
     rc, so, se, out, cfg = settling_design
     assert rc == 0, se
