@@ -168,6 +168,10 @@ def test_sweep_marks_unstable_betas_and_goes_on(tmp_path, capsys):
     js = strict_json((out / "sweep.json").read_text(encoding="utf-8"))
     assert js["unstable_at_beta"] == [0.5, 2.0] and [r["stable"] for r in js["rows"]] == [0, 0]
     assert js["rows"][0]["settling_time_s"] is None
+    header, *rows = (out / "sweep.csv").read_text(encoding="utf-8").splitlines()
+    for row in rows:                  # the quantities that do not exist are empty fields, not "nan"
+        fields = row.split(",")
+        assert len(fields) == len(header.split(",")) and fields[1] == "0" and set(fields[2:]) == {""}, row
 
 
 def test_settling_criterion_counts_an_unstable_beta_as_not_settling(tmp_path):

@@ -4,9 +4,11 @@ checked before any computation (:func:`check_destination`)."""
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 import uuid
@@ -40,13 +42,20 @@ UNUSABLE_MARKS = ("NOT CONVERGED", "NOT FINITE")
 
 
 def write_csv(path, header: list[str], data: np.ndarray, marks: tuple[str, ...] = ()) -> None:
-    """CSV with a header line; floats with 12 significant digits. ``marks``: lines written
-    first as ``# mark`` comments, each starting with one of :data:`UNUSABLE_MARKS`."""
+    """CSV with a header line; floats with 12 significant digits, a missing value (NaN: a
+    quantity that does not exist, such as the settling time of an unstable loop) as an empty
+    field, which spreadsheets and pandas read as missing. ``marks``: lines written first as
+    ``# mark`` comments, each starting with one of :data:`UNUSABLE_MARKS`."""
     for m in marks:
         if not m.startswith(UNUSABLE_MARKS) or "\n" in m:
             raise ValueError(f"a mark is one line starting with one of {UNUSABLE_MARKS}, not {m!r}")
-    head = "".join(f"# {m}\n" for m in marks) + ",".join(header)
-    np.savetxt(path, np.asarray(data, float), delimiter=",", header=head, comments="", fmt="%.12g")
+    buf = io.StringIO()
+    np.savetxt(buf, np.asarray(data, float), delimiter=",", fmt="%.12g")
+    body = _NAN_FIELD.sub("", buf.getvalue())
+    Path(path).write_text("".join(f"# {m}\n" for m in marks) + ",".join(header) + "\n" + body)
+
+
+_NAN_FIELD = re.compile(r"(?<![^,\n])nan(?![^,\n])")
 
 
 def dumps(obj) -> str:
