@@ -275,8 +275,8 @@ def test_list_entries_are_counted_from_one():
     data["links"][1]["area"] = -1.0
     assert arm_message(data).startswith("arm.toml: links.2.area: ")
     data = arm_data()
-    data["links"][1]["modes"] = 21
-    assert arm_message(data).startswith("arm.toml: links.2: modes = 21 is more than the 20")
+    data["links"][1] |= {"elements": 4, "modes": 9}
+    assert arm_message(data).startswith("arm.toml: links.2: modes = 9 is more than the 8")
     data = arm_data()
     data["model"]["gravity"] = [0.0, 1e4]
     assert arm_message(data).startswith("arm.toml: model.gravity.2: ")

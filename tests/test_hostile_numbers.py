@@ -92,6 +92,7 @@ def test_the_crash_cases_of_the_issue_are_refused_naming_the_key(tmp_path, capsy
 # (key, lower, upper, lower bound open, edits that keep the rest of the file consistent: one
 # dict for both ends, or a pair for the lower and the upper end)
 GANTRY_RANGES = [
+    ("gravity", 1e-3, 1e3, False, {}),
     ("beam.length", 1e-3, 1e3, False, {}),
     ("beam.EI", 1e-6, 1e14, False, {}),
     ("beam.mass_per_length", 1e-6, 1e6, False, {"head.mass": "0.0"}),
@@ -541,3 +542,15 @@ def test_head_position_counts_are_bounded(capsys, sub, positions):
     extra = ["--beta", "1"] if sub == "error" else []
     rc, out, err = run(["gantry", sub, GANTRY, *extra, "--positions", positions], capsys)
     assert_bad_input(rc, out, err, names="--positions", problem="must be in [")
+
+
+@pytest.mark.parametrize("value, accepted", [(0.0, True), (5e-324, False), (1e-310, False), (0.999e-3, False),
+                                             (1e-3, True)])
+def test_a_derivative_filter_is_off_or_at_least_a_millihertz(value, accepted):
+    """Found by the fuzzer: a denormal filter frequency passed validation and then made the
+    loop's discretisation singular (LinAlgError). 0 is no filter; from 1 mHz it computes."""
+    data = _edited(GANTRY, "servo.derivative_filter_hz", value, {})
+    if accepted:
+        parse_gantry_config(data, "cfg.toml")
+    else:
+        _refused(lambda: parse_gantry_config(data, "cfg.toml"), "servo", "at least 0.001 Hz")

@@ -163,7 +163,9 @@ class AnalysisConfig(Strict):
     design_beta: BetaValue | None = Field(None, description="beta to evaluate in detail (default: middle of the window)")
     betas: list[BetaValue] = Field([0.0, 0.5, 1.0, 2.0, math.inf], description="betas for tables")
     n_modes: Annotated[int, Field(ge=1, le=10)] = 3
-    fe_elements: Annotated[int, Field(ge=4, le=2000)] = 100
+    # 100 elements converge the beam's modes and statics to many digits; at 500 a design takes
+    # minutes (its bounds make thousands of FE solves), at 2000 `gantry modes` alone did not end
+    fe_elements: Annotated[int, Field(ge=4, le=500)] = Field(100, description="FE elements of the beam, range [4, 500]")
 
 
 class ReferenceConfig(Strict):
@@ -226,6 +228,9 @@ class DriveConfig(Strict):
                      feedback=self.feedback or ("dual" if screw else "scale"))
 
 
+MIN_FILTER_HZ = 1e-3   # a derivative low-pass this slow is no filter any loop would use
+
+
 class ServoConfig(Strict):
     """The two axes' servo loops (flexmotion.gantry.servo)."""
     scheme: Literal["independent", "master_slave", "cross_coupled"] = "independent"
@@ -259,6 +264,8 @@ class ServoConfig(Strict):
         nyquist = self.sample_rate_hz / 2
         if self.bandwidth_hz is not None and self.bandwidth_hz >= nyquist / 5:
             raise ValueError(f"bandwidth_hz must be below a tenth of sample_rate_hz ({nyquist / 5:g} Hz)")
+        if 0 < self.derivative_filter_hz < MIN_FILTER_HZ:   # its discretisation underflows (LinAlgError)
+            raise ValueError(f"derivative_filter_hz must be 0 (no filter) or at least {MIN_FILTER_HZ:g} Hz")
         if self.derivative_filter_hz >= nyquist:
             raise ValueError(f"derivative_filter_hz must be below the Nyquist frequency ({nyquist:g} Hz)")
         if self.coupling_gain is not None and self.scheme != "cross_coupled":
@@ -344,7 +351,8 @@ class DynamicsConfig(Strict):
 
 class GantryConfig(Strict):
     title: str = "gantry"
-    gravity: float = quantity("gravity", "m/s^2", 0.0, 1e3, STANDARD_GRAVITY, lo_open=True)
+    # the carriage loads (Eq. 24) divide by the weights: a denormal gravity made them nan
+    gravity: float = quantity("gravity", "m/s^2", 1e-3, 1e3, STANDARD_GRAVITY)
     beam: BeamConfig
     head: HeadConfig
     requirements: RequirementsConfig
