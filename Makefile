@@ -29,6 +29,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(TEST_WORKERS) -p no:randomly
 
+# a long randomised property-based campaign over generated configs, counts by outcome (tests/README.md)
+FUZZ_EXAMPLES ?= 300
+FUZZ_SEED ?= 1
+fuzz: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python benchmarks/fuzz.py --examples $(FUZZ_EXAMPLES) --seed $(FUZZ_SEED) --save out/fuzz
+
 # the whole suite under several OpenBLAS kernels, 1 and 2 BLAS threads and random orders (tests/README.md)
 audit: $(STAMP)
 	$(BIN)/python tools/audit_suite.py
