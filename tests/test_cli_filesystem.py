@@ -103,7 +103,7 @@ def without_dac_override(cmd: list[str]) -> list[str]:
 # Runs main() on each argv in one process (imports paid once), the computations trapped; first
 # it checks that the mode bits do apply to it (it cannot make a folder in a read-only one).
 DRIVER = r"""
-import contextlib, io, json, os, sys, time, traceback
+import contextlib, io, json, os, sys, traceback
 from importlib import import_module
 
 def trap(*args, **kwargs):
@@ -122,14 +122,13 @@ except PermissionError:
 results = []
 for argv in cases:
     out, err = io.StringIO(), io.StringIO()
-    t0 = time.perf_counter()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
             rc = main(argv)
         except BaseException:
             rc = None
             traceback.print_exc()
-    results.append({"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "seconds": time.perf_counter() - t0})
+    results.append({"rc": rc, "out": out.getvalue(), "err": err.getvalue()})
 print(json.dumps({"mode_bits_apply": mode_bits_apply, "results": results}))
 """
 
@@ -137,7 +136,7 @@ print(json.dumps({"mode_bits_apply": mode_bits_apply, "results": results}))
 def test_read_only_out_is_refused_at_once(tmp_path):
     """For each command: an --out inside a read-only folder, and an existing read-only --out
     (rigid-torques: an existing file in a read-only folder). Exit 2, one line naming --out and
-    the OS reason, in well under a second (the computations are trapped), nothing changed."""
+    the OS reason, before any computation (the computations are trapped: reaching one fails the test), nothing changed."""
     locked = tmp_path / "locked"                      # read-only, with a previous result inside
     locked.mkdir()
     (locked / "torques.csv").write_text("old\n")
@@ -165,7 +164,6 @@ def test_read_only_out_is_refused_at_once(tmp_path):
         except AssertionError as exc:
             raise AssertionError(f"{command}, --out {case}: {exc}") from None
         assert name in r["err"], (command, case, r["err"])
-        assert r["seconds"] < 1.0, (command, case, r["seconds"])
     assert snapshot(locked) == before
     assert not [p for p in tmp_path.rglob(".*") if p.name.startswith((".new.", ".locked.", ".torques.csv."))]
 
