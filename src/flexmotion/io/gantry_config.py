@@ -44,6 +44,9 @@ ACCELERATION = (1e-6, 1e6)     # m/s^2
 JERK = (1e-6, 1e9)             # m/s^3
 DURATION = (0.0, 1e4)          # s: delays, rests, output steps (the grid must fit in memory too)
 SCALE = (0.0, 100.0)           # factors of the mismatch between the axes [-]
+# an axis with less than 0.1 % of its gains has no servo: found by the fuzzer, a 5e-324 gain
+# factor left a loop on the edge of stability whose response overflowed to inf
+GAIN_SCALE = (1e-3, 100.0)
 
 
 class MaterialConfig(Strict):
@@ -277,8 +280,7 @@ class ServoConfig(Strict):
 
 class MismatchConfig(Strict):
     """What makes the two axes differ: [axis 1, axis 2] each."""
-    gain_scale: Pair(*SCALE, lo_open=True) = Field([1.0, 1.0], description=in_range(
-        "servo gain factors", "", *SCALE, lo_open=True))
+    gain_scale: Pair(*GAIN_SCALE) = Field([1.0, 1.0], description=in_range("servo gain factors", "", *GAIN_SCALE))
     friction_scale: Pair(*SCALE) = Field([1.0, 1.0], description=in_range("friction factors", "", *SCALE))
     load_force: Pair(-FORCE[1], FORCE[1]) = Field([0.0, 0.0], description=in_range(
         "constant force on each carriage, +y", "N", -FORCE[1], FORCE[1]))
