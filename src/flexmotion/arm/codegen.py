@@ -93,3 +93,36 @@ def compiled_functions(fns: list[ca.Function]) -> tuple[list[NativeFunction], bo
             os.replace(partial, target)        # atomic: a concurrent run never loads a partial file
     lib = ctypes.CDLL(str(target))
     return [NativeFunction(lib, fn) for fn in fns], reused
+
+
+def compiled_library(fns: list[ca.Function], stem: str, flags: tuple[str, ...] = ("-O1",)) -> tuple[Path, bool, float]:
+    """``fns`` generated into one C file (with CasADi's external-function interface: load each
+    with ``ca.external(fn.name(), path)``; a function named ``jac_<name>`` serves as the
+    Jacobian of ``<name>``) and compiled with ``flags`` into a shared library cached as
+    ``<stem>_<hash of source and flags>.so`` under :func:`cache_dir`. Returns its path,
+    whether a cached build was reused and the build time [s] (0 when reused). Raises
+    RuntimeError if there is no C compiler or the build fails."""
+    import time
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set CC)")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
+        for fn in fns:
+            gen.add(fn)
+        gen.generate(str(Path(tmp)) + os.sep)
+        source = Path(tmp) / f"{stem}.c"
+        digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:20]
+        target = cache_dir() / f"{stem}_{digest}.so"
+        if target.exists():
+            return target, True, 0.0
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_suffix(f".{os.getpid()}.tmp")
+        run = subprocess.run([cc, *flags, "-shared", "-fPIC", "-o", str(partial), str(source), "-lm"],
+                             capture_output=True, text=True)
+        if run.returncode != 0:
+            partial.unlink(missing_ok=True)
+            raise RuntimeError(f"C build failed: {' '.join(run.stderr.strip().splitlines()[-1:])}")
+        os.replace(partial, target)        # atomic: a concurrent run never loads a partial file
+    return target, False, time.perf_counter() - t0
