@@ -17,9 +17,21 @@ and LAPACK's band LU solves it in O(K), the work of a Riccati recursion. A backt
 violation and the KKT stationarity of the exact problem are below tolerance, so the point is a
 first-order solution of the NLP itself whatever the Hessian approximation.
 
-Per iteration the work is two mapped CasADi calls (nodes, midpoints) of one small function:
-f, L's residual and their Jacobians at a point. ``compiled=True`` generates it as C, compiled
-once per model and cached on disk (``codegen``).
+Evaluation. The state equation's last rows are q̈_e = a = −M_ee⁻¹ b with b = M_er q̈_r + f_e
+(3.9). A symbolic solve of M_ee would make f's Jacobians grow like n⁴ (318k instructions for
+12 coordinates, against 19k for 6), so no CasADi function here holds one. Per point:
+
+- stage 1 (``_stage_functions``' "value"): M_ee, b and L's residual r, no solve; then a
+  batched numeric solve a = −M_ee⁻¹ b (numpy) at all points gives f = (Δq̇_r, q̇_e, u, a);
+- stage 2 ("jac"): with g(x, u, a) = M_ee(q) a + b(x, u) = 0 defining a, ∂a/∂(x, u) =
+  −M_ee⁻¹ ∂g/∂(x, u) at fixed a; the function gives ∂g/∂x, ∂g/∂u (a an input, no inverse)
+  and ∂r/∂x, ∂r/∂u, and the same batched solve finishes ∂f. The other rows of ∂f are the
+  constant identities of (3.9).
+
+The NLP is the same as with the symbolic solve (``point_function``); only rounding differs.
+A linearisation is three mapped calls (stage 1 at the nodes, then at the midpoints, stage 2
+at both), a line-search trial two. ``compiled=True`` generates them as C, compiled once per
+model and cached on disk (``codegen``).
 """
 
 from __future__ import annotations
@@ -55,6 +67,43 @@ def point_function(ocp: ArmOCP) -> ca.Function:
     return ca.Function("point", [x, u, p], [ca.densify(o) for o in outs])
 
 
+def _elastic_terms(ocp: ArmOCP):
+    """M_ee(q) and b = M_er q̈_r + f_e(q, q̇) of the elastic equation (2.2) in ``ocp.sym``'s x,
+    u, p, built as ``ArmOCP._build`` builds them (there q̈_e = −M_ee⁻¹ b)."""
+    s, m = ocp.sym, ocp.model
+    N, M = ocp.n_joints, ocp.n_elastic
+    x, u, p = s["x"], s["u"], s["p"]
+    dqr, qe, dqrd, qed = x[:N], x[N:N + M], x[N + M:2 * N + M], x[2 * N + M:]
+    q = ca.vertcat(p[:N] + dqr, qe)
+    qd = ca.vertcat(p[N:2 * N] + dqrd, qed)
+    qrdd = p[2 * N:3 * N] + u
+    Mq = m.mass_matrix(q)
+    f = m.bias(q, qd)
+    return Mq[N:, N:], ca.mtimes(Mq[N:, :N], qrdd) + f[N:]
+
+
+def _stage_functions(ocp: ArmOCP) -> tuple[ca.Function, ca.Function]:
+    """The two point functions, neither holding a solve:
+    value (x, u, p) → M_ee, b, r;  jac (x, u, p, a) → ∂g/∂x, ∂g/∂u, ∂r/∂x, ∂r/∂u with
+    g = M_ee(q) a + b (a = q̈_e where g = 0)."""
+    s = ocp.sym
+    x, u, p, r = s["x"], s["u"], s["p"], s["residual"]
+    M_ee, b = _elastic_terms(ocp)
+    a = ca.SX.sym("a", ocp.n_elastic)
+    g = ca.mtimes(M_ee, a) + b
+    value = ca.Function("hs_value", [x, u, p], [ca.densify(o) for o in (M_ee, b, r)])
+    outs = [ca.jacobian(g, x), ca.jacobian(g, u), ca.jacobian(r, x), ca.jacobian(r, u)]
+    jac = ca.Function("hs_jac", [x, u, p, a], [ca.densify(o) for o in outs])
+    return value, jac
+
+
+def _solve_stack(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """M⁻¹ b for a stack: M (n, m, m), b (n, m, k)."""
+    if M.shape[-1] == 0:
+        return np.zeros(b.shape)
+    return np.linalg.solve(M, b)
+
+
 def _interpreted(fn: ca.Function):
     """Call ``fn`` in CasADi's virtual machine, outputs laid out as NativeFunction's: (c, r)."""
     def call(*inputs):
@@ -73,14 +122,10 @@ class DirectSolver:
         self.t = grid(ocp.t_start, ocp.t_end, step, getattr(ocp.path, "breaks", ()))
         self.K = K = len(self.t) - 1
         self.h = np.diff(self.t)                                 # (K,) interval lengths [s]
-        half = np.empty(2 * K + 1)
-        half[::2], half[1::2] = self.t, self.t[:-1] + self.h / 2
-        p = ocp.reference(half)
-        self.p_nodes, self.p_mid = p[::2], p[1::2]
-        fn = point_function(ocp)
-        s = ocp.sym
-        value = ca.Function("value", [s["x"], s["u"], s["p"]], [ca.densify(s["xdot"]), ca.densify(s["residual"])])
-        maps = [fn.map(K + 1), fn.map(K), value.map(K + 1), value.map(K)]
+        self._sample_reference()
+        value, jac = _stage_functions(ocp)
+        self._functions = {"value": value, "jac": jac}
+        maps = [value.map(K + 1), value.map(K), jac.map(2 * K + 1)]
         self.reused_build, self.compiled = False, False
         calls = [_interpreted(m) for m in maps]
         if compiled:
@@ -90,8 +135,10 @@ class DirectSolver:
                 self.compiled = True
             except RuntimeError as exc:           # no compiler: the same functions, interpreted
                 warnings.warn(f"direct: running uncompiled ({exc})", RuntimeWarning, stacklevel=2)
-        self._node, self._mid, self._value_node, self._value_mid = calls
+        self._value_node, self._value_mid, self._jac = calls
         nx, nu = ocp.nx, ocp.nu
+        N, M = ocp.n_joints, ocp.n_elastic
+        self._i_rate, self._i_acc = N + M, 2 * N + M             # first rows of u and of a in f
         self.nb = nb = nx + nu                 # z = [X_0, U_0, X_1, U_1, ..., X_K, U_K]
         self.nz, self.nc = nb * (K + 1), nx * (K + 2)
         self._kkt_pattern()
@@ -103,6 +150,26 @@ class DirectSolver:
         self._hkk = self.h[:, None, None]                               # for (K, nx, ·) arrays
         self.verbose = False
         self.build_time_s = time.perf_counter() - t0
+
+    def _sample_reference(self) -> None:
+        """The time-dependent data p of the problem at the nodes and interval midpoints."""
+        half = np.empty(2 * self.K + 1)
+        half[::2], half[1::2] = self.t, self.t[:-1] + self.h / 2
+        p = self.ocp.reference(half)
+        self.p_nodes, self.p_mid = p[::2], p[1::2]
+        self._p_points = np.concatenate([self.p_nodes, self.p_mid])     # stage 2: nodes, then midpoints
+
+    def retarget(self, ocp: ArmOCP) -> None:
+        """Solve ``ocp`` from now on: the same problem for another desired path
+        (``ArmOCP.with_path``), so the built (or compiled) functions serve it unchanged; only the
+        reference data and the boundary states (3.18) are new. The path must keep the breaks, so
+        the nodes stay where they are."""
+        if ocp.sym is not self.ocp.sym:
+            raise ValueError("retarget: not the same problem (build a new DirectSolver)")
+        if tuple(getattr(ocp.path, "breaks", ())) != tuple(getattr(self.ocp.path, "breaks", ())):
+            raise ValueError("retarget: the new path has other breaks, so other nodes")
+        self.ocp = ocp
+        self._sample_reference()
 
     # -- the KKT system's pattern --------------------------------------------------------------
     def _kkt_pattern(self) -> None:
@@ -176,13 +243,21 @@ class DirectSolver:
         c = X[1:] - X[:-1] - self._hk / 6 * (F[:-1] + 4 * Fm + F[1:])
         return np.concatenate([X[0] - self.ocp.x_start, c.ravel(), X[-1] - self.ocp.x_end])
 
+    def _stage1(self, call, X, U, P):
+        """Stage 1 at a set of points: f (n, nx), r (n, nr) and the M_ee stack (n, M, M)."""
+        M_ee, b, R = call(X, U, P)
+        n, m = len(X), self.ocp.n_elastic
+        M_ee = M_ee.reshape(n, m, m).transpose(0, 2, 1)         # column-major blocks → (n, M, M)
+        a = -_solve_stack(M_ee, b[:, :, None])[:, :, 0]
+        return np.concatenate([X[:, self._i_rate:], U, a], axis=1), R, M_ee
+
     def _value(self, z):
         """Cost ½|R|² and constraints c (values only, for the line search)."""
         X, U = self._split(z)
-        F, Rn = self._value_node(X, U, self.p_nodes)
+        F, Rn, _ = self._stage1(self._value_node, X, U, self.p_nodes)
         Rn = Rn * self._wn[:, None]
         Xm, Um = self._midpoints(X, U, F)
-        Fm, Rm = self._value_mid(Xm, Um, self.p_mid)
+        Fm, Rm, _ = self._stage1(self._value_mid, Xm, Um, self.p_mid)
         Rm = Rm * self._wm
         return 0.5 * (np.sum(Rn * Rn) + np.sum(Rm * Rm)), self._defects(X, U, F, Fm)
 
@@ -190,9 +265,14 @@ class DirectSolver:
         """Cost, gradient, Gauss–Newton Hessian, constraints and their Jacobian at z."""
         K, nx, nu, h = self.K, self.ocp.nx, self.ocp.nu, self._hkk
         X, U = self._split(z)
-        F, A, B, R, Rx, Ru = self._unpack(self._node(X, U, self.p_nodes), K + 1)
+        F, R, Mn = self._stage1(self._value_node, X, U, self.p_nodes)
         Xm, Um = self._midpoints(X, U, F)
-        Fm, Am, Bm, Rm, Rxm, Rum = self._unpack(self._mid(Xm, Um, self.p_mid), K)
+        Fm, Rm, Mm = self._stage1(self._value_mid, Xm, Um, self.p_mid)
+        A, B, Rx, Ru = self._stage2(np.concatenate([X, Xm]), np.concatenate([U, Um]),
+                                    self._p_points,
+                                    np.concatenate([F, Fm])[:, self._i_acc:], np.concatenate([Mn, Mm]))
+        A, Am, B, Bm = A[:K + 1], A[K + 1:], B[:K + 1], B[K + 1:]
+        Rx, Rxm, Ru, Rum = Rx[:K + 1], Rx[K + 1:], Ru[:K + 1], Ru[K + 1:]
         I = np.eye(nx)
         # ∂x_m/∂(X_k, U_k, X_k+1, U_k+1) and ∂u_m/∂(...), (K, nx|nu, 2nb)
         dxm = np.concatenate([I / 2 + h / 8 * A[:-1], h / 8 * B[:-1],
@@ -224,20 +304,30 @@ class DirectSolver:
         cost = 0.5 * (np.sum(rn * rn) + np.sum(rm * rm))
         return cost, grad, Hvals, c, Cvals
 
-    @staticmethod
-    def _unpack(out, n):
-        """Mapped outputs (c, r) → values (n, rows) and Jacobians (n, rows, cols)."""
-        f, fx, fu, r, rx, ru = out
-        nx, nr = f.shape[1], r.shape[1]
-        jac = lambda a, rows: a.reshape(n, -1, rows).transpose(0, 2, 1)       # noqa: E731
-        return f, jac(fx, nx), jac(fu, nx), r, jac(rx, nr), jac(ru, nr)
+    def _stage2(self, X, U, P, a, M_ee):
+        """Stage 2 at points with q̈_e = a: ∂f/∂x (n, nx, nx), ∂f/∂u (n, nx, nu), ∂r/∂x, ∂r/∂u.
+        The rows of q̈_e are −M_ee⁻¹ ∂g/∂(x, u) at fixed a; the others are (3.9)'s identities."""
+        nx, nu, n = self.ocp.nx, self.ocp.nu, len(X)
+        gx, gu, rx, ru = self._jac(X, U, P, a)
+        jac = lambda o, rows, cols: o.reshape(n, cols, rows).transpose(0, 2, 1)      # noqa: E731
+        m, nr = a.shape[1], rx.shape[1]
+        da = -_solve_stack(M_ee, np.concatenate([jac(gx, m, nx), jac(gu, m, nu)], axis=2))
+        A = np.zeros((n, nx, nx))
+        B = np.zeros((n, nx, nu))
+        i, j = self._i_rate, self._i_acc
+        A[:, :i, i:] = np.eye(i)                      # (Δq_r, q_e)˙ = (Δq̇_r, q̇_e)
+        B[:, i:j, :] = np.eye(nu)                     # Δq̇_r˙ = u
+        A[:, j:, :], B[:, j:, :] = da[:, :, :nx], da[:, :, nx:]
+        return A, B, jac(rx, nr, nx), jac(ru, nr, nu)
 
     # -- solve ------------------------------------------------------------------------------------
     def solve(self, guess: np.ndarray | None = None, tol: float = 1e-7, max_iter: int = 50) -> OCPSolution:
         """Gauss–Newton SQP from ``guess`` (z; default the rigid-IK trajectory: Δq_r = q_e = 0,
         u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and either the stationarity
         |∇J + Cᵀν|∞ ≤ tol·(1 + max(|∇J|∞, |Cᵀν|∞)) or the last step was below 1e-10·(1 + |z|∞)
-        with a full step (the stationarity residual has reached its rounding floor)."""
+        with a full step (the stationarity residual has reached its rounding floor), or the line
+        search finds no decrease on a feasible point where the step's predicted cost change is below
+        1e-11 of the cost (likewise)."""
         t0 = time.perf_counter()
         z = np.zeros(self.nz) if guess is None else np.array(guess, float)
         status, mu, nu_mult = "iteration limit", 0.0, None
@@ -290,7 +380,13 @@ class DirectSolver:
                 if alpha < 1e-6:
                     break
             if alpha < 1e-6:
-                status = "line search failed"
+                # No decrease on a feasible point along a step that would change the cost by less
+                # than its rounding level: stationary as far as double precision can tell. A redundant arm (joints beyond the task, weighted by B alone) stalls here,
+                # with the KKT stationarity a few 1e-7 and the cost converged to 13 digits.
+                at_floor = primal <= c_tol and abs(grad @ dz) <= 1e-11 * max(1.0, cost)
+                if self.verbose:
+                    print(f"  line search failed: slope {slope:.3e}, cost slope {grad @ dz:.3e}, cost {cost:.6e}")
+                status = "converged" if at_floor else "line search failed"
                 break
             z = z + alpha * dz
             step = np.abs(dz).max() if alpha == 1.0 else np.inf   # a damped step proves nothing
