@@ -27,7 +27,15 @@ fixed hub with its tip mass, small free vibration, first frequency against the f
 equation of a cantilever with tip mass; (b) links 10⁴ times stiffer under the same torques
 against an independent closed-form rigid two-link arm.
 
-``run_exudyn`` is importable for tests.
+``run_exudyn`` is importable for tests. ``simulate_exudyn`` builds the same model for N ≥ 1
+links (joint i+1 between link i's last node and hub i+1) and a planar ``gravity``: a
+``LoadMassProportional`` on every beam element and rigid body. Under gravity the run starts
+in static equilibrium with the joints held at q0: a geometrically nonlinear static solve with
+each joint's relative rotation locked by a ``CoordinateConstraint``
+(``exudyn_static_equilibrium``), whose nodal displacements become the initial coordinates of
+the unlocked arm (checked against the elastica of a clamped link under gravity: 1-2 µm at
+34-84 mm of tip deflection, the rest is axial stretch and shear). Without gravity the model
+is exactly the two-link one above.
 """
 
 from __future__ import annotations
@@ -71,9 +79,11 @@ class _Torque:
         return float(np.interp(t, self.t, self.tau[:, j]))  # np.interp holds the end values
 
 
-def _add_beam(mbs, spec, p0, angle, n_elements, order=2, modulus_factor=1.0, nodes_velocity=None):
+def _add_beam(mbs, spec, p0, angle, n_elements, order=2, modulus_factor=1.0, nodes_velocity=None,
+              kelvin_voigt=None):
     """A straight link of ``n_elements`` geometrically exact beam elements from p0 at ``angle``;
-    returns its node list (order·n + 1 NodeRigidBody2D, first = hub, last = tip)."""
+    returns its node list (order·n + 1 NodeRigidBody2D, first = hub, last = tip).
+    ``kelvin_voigt`` β [s]: bending damping m_d = β·EI·κ̇ (none if None)."""
     import exudyn.itemInterface as eii
     c, s = math.cos(angle), math.sin(angle)
     n_nodes = order * n_elements + 1
@@ -91,7 +101,8 @@ def _add_beam(mbs, spec, p0, angle, n_elements, order=2, modulus_factor=1.0, nod
         mbs.AddObject(eii.ObjectBeamGeometricallyExact2D(
             nodeNumbers=nodes[order * k:order * k + order + 1], length=spec.length / n_elements,
             massPerLength=spec.density * spec.area, crossSectionInertia=spec.density * spec.second_moment,
-            bendingStiffness=E * spec.second_moment, axialStiffness=EA, shearStiffness=GA))
+            bendingStiffness=E * spec.second_moment, axialStiffness=EA, shearStiffness=GA,
+            bendingDamping=0.0 if kelvin_voigt is None else float(kelvin_voigt) * E * spec.second_moment))
     return nodes
 
 
@@ -122,59 +133,132 @@ def _settings(t_end, step, solver, spectral_radius=0.9, sensor_period=None, newt
 @dataclass
 class ExudynRun:
     t: np.ndarray                 # output grid [s]
-    tip: np.ndarray               # (n_t, 2) tip of link 2 [m]
-    q: np.ndarray                 # (n_t, 2) joint angles as flexmotion defines them [rad]
-    tip_deflection: np.ndarray    # (n_t, 2) link tip deflection in its hub frame [m]
+    tip: np.ndarray               # (n_t, 2) tip of the last link [m]
+    q: np.ndarray                 # (n_t, N) joint angles as flexmotion defines them [rad]
+    tip_deflection: np.ndarray    # (n_t, N) link tip deflection in its hub frame [m]
     build_s: float
     simulate_s: float
     info: dict = field(default_factory=dict)
 
 
+def _build_arm(links, q0, n_elements, order, modulus_factor, gravity, initial=None, lock=False, tau=None,
+               kelvin_voigt=None):
+    """The Exudyn arm in the straight reference pose of the joint angles ``q0``. ``initial``:
+    per link, the nodes' initial displacements (n_nodes, 3) (a static solution); ``lock``:
+    hold every joint's relative rotation by a coordinate constraint (for the static solve);
+    ``tau``: the joint torques (a ``_Torque``), none if None; ``kelvin_voigt``: bending
+    damping β [s] (``_add_beam``). Returns (SC, mbs, nodes per
+    link, lock constraints)."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    ground = mbs.AddObject(eii.ObjectGround())
+    chains, p, th = [], (0.0, 0.0), 0.0
+    for i, spec in enumerate(links):
+        th += float(q0[i])
+        nodes = _add_beam(mbs, spec, p, th, n_elements, order, modulus_factor, kelvin_voigt=kelvin_voigt)
+        chains.append(nodes)
+        p = (p[0] + spec.length * math.cos(th), p[1] + spec.length * math.sin(th))
+    if initial is not None:
+        for nodes, u in zip(chains, initial):
+            for node, uk in zip(nodes, u):
+                mbs.SetNodeParameter(node, "initialCoordinates", [float(v) for v in uk])
+    bodies = []
+    for nodes, spec in zip(chains, links):
+        bodies.append(mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia, nodeNumber=nodes[0])))
+        bodies.append(mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia, nodeNumber=nodes[-1])))
+    m_ground = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+    outer = [m_ground] + [mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=nodes[-1])) for nodes in chains[:-1]]
+    for m_out, nodes in zip(outer, chains):
+        mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_out, mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=nodes[0]))]))
+
+    if tau is not None:
+        # Joint torques: τ_i on hub i, −τ_i on link i−1's tip node (tip body i−1), ground for i = 1.
+        def torque_on(node, j, sign):
+            marker = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=node))
+            mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker,
+                                             loadVectorUserFunction=lambda mbs_, t, lv: [0.0, 0.0, sign * tau(t, j)]))
+
+        torque_on(chains[0][0], 0, +1.0)
+        for j in range(1, len(links)):
+            torque_on(chains[j][0], j, +1.0)
+            torque_on(chains[j - 1][-1], j, -1.0)
+
+    g = [float(gravity[0]), float(gravity[1]), 0.0]
+    if any(g):
+        n_objects = mbs.systemData.NumberOfObjects()
+        for obj in range(n_objects):     # every beam element and rigid body: mass-proportional dead load
+            if mbs.GetObject(obj)["objectType"] in ("BeamGeometricallyExact2D", "RigidBody2D"):
+                mbs.AddLoad(eii.LoadMassProportional(markerNumber=mbs.AddMarker(eii.MarkerBodyMass(bodyNumber=obj)),
+                                                     loadVector=g))
+    locks = []
+    if lock:
+        gnode = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+        prev = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=gnode, coordinate=0))
+        for i, nodes in enumerate(chains):
+            hub = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=2))
+            # hub i's rotation displacement equals that of link i−1's tip (of ground): the
+            # relative angle stays q0_i, the reference pose's.
+            locks.append(mbs.AddObject(eii.CoordinateConstraint(markerNumbers=[prev, hub])))
+            prev = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=nodes[-1], coordinate=2))
+    return SC, mbs, chains, locks
+
+
+def exudyn_static_equilibrium(links, q0, n_elements, gravity, order=2, modulus_factor=1.0, load_steps=5):
+    """The arm at rest under ``gravity`` with every joint held at ``q0`` (relative rotations
+    locked by coordinate constraints): per link the nodes' displacements (n_nodes, 3) from the
+    straight reference pose (geometrically nonlinear static solve, ``load_steps`` load steps)."""
+    import exudyn as exu
+    SC, mbs, chains, _ = _build_arm(links, q0, n_elements, order, modulus_factor, gravity, lock=True)
+    mbs.Assemble()
+    ss = exu.SimulationSettings()
+    st = ss.staticSolver
+    st.numberOfLoadSteps = int(load_steps)
+    st.verboseMode = 0
+    st.newton.residualMode = 1          # converged on the increment, as the dynamic solve
+    st.newton.relativeTolerance = 1e-12
+    st.newton.absoluteTolerance = 1e-12
+    st.newton.maxIterations = 50
+    ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ss.solution.file.write = False
+    mbs.SolveStatic(ss)
+    coords = exu.OutputVariableType.Coordinates
+    return [np.array([mbs.GetNodeOutput(n, coords) for n in nodes]) for nodes in chains]
+
+
 def simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step, links=None,
-                    solver="alpha", modulus_factor=1.0, order=2, grid=None) -> ExudynRun:
-    """Build and run the Exudyn arm from rest, undeformed, at the joint angles ``q0`` [rad];
-    results resampled (linearly, from the sensor values at every step) on the grid 0, dt_out,
-    …, t_end, or on the times ``grid`` [s] if given (then ``dt_out`` is unused)."""
+                    solver="alpha", modulus_factor=1.0, order=2, grid=None, gravity=(0.0, 0.0),
+                    kelvin_voigt=None) -> ExudynRun:
+    """Build and run the Exudyn arm of N ≥ 1 ``links`` (default: the example's two) from rest
+    at the joint angles ``q0`` [rad]: undeformed without gravity, otherwise in static
+    equilibrium under the planar ``gravity`` [m/s²] with the joints held at ``q0`` (then
+    released under the torques). Results resampled (linearly, from the sensor values at
+    every step) on the grid 0, dt_out, …, t_end, or on the times ``grid`` [s] if given (then
+    ``dt_out`` is unused). ``kelvin_voigt`` β [s]: bending damping β·EI·κ̇ in every link
+    (none by default; the static equilibrium does not depend on it)."""
     import exudyn as exu
     import exudyn.itemInterface as eii
 
     links = _links_from_example() if links is None else list(links)
-    if len(links) != 2:
-        raise ValueError("the Exudyn reference is built for two links")
+    N = len(links)
+    if N < 1 or len(q0) != N:
+        raise ValueError(f"{N} links need {N} joint angles, got {len(q0)}")
     tau = _Torque(t_samples, tau_samples)
+    if tau.tau.shape[1] != N:
+        raise ValueError(f"{N} links need {N} torque columns, got {tau.tau.shape[1]}")
     t_build = time.perf_counter()
-    SC = exu.SystemContainer()
-    mbs = SC.AddSystem()
-    ground = mbs.AddObject(eii.ObjectGround())
-    th1, th2 = float(q0[0]), float(q0[0] + q0[1])
-    n1 = _add_beam(mbs, links[0], (0.0, 0.0), th1, n_elements, order, modulus_factor)
-    p1 = (links[0].length * math.cos(th1), links[0].length * math.sin(th1))
-    n2 = _add_beam(mbs, links[1], p1, th2, n_elements, order, modulus_factor)
-    for nodes, spec in zip((n1, n2), links):
-        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia, nodeNumber=nodes[0]))
-        mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia, nodeNumber=nodes[-1]))
-    m_ground = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
-    m_hub1 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[0]))
-    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_ground, m_hub1]))
-    m_tip1 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[-1]))
-    m_hub2 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n2[0]))
-    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_tip1, m_hub2]))
-
-    # Joint torques: τ1 ground → hub 1; τ2 link-1 tip (tip body 1) → hub 2, equal and opposite.
-    def torque_on(node, j, sign):
-        marker = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=node))
-        mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker,
-                                         loadVectorUserFunction=lambda mbs_, t, lv: [0.0, 0.0, sign * tau(t, j)]))
-
-    torque_on(n1[0], 0, +1.0)
-    torque_on(n2[0], 1, +1.0)
-    torque_on(n1[-1], 1, -1.0)
-
+    initial = None
+    if any(float(v) for v in gravity):
+        initial = exudyn_static_equilibrium(links, q0, n_elements, gravity, order, modulus_factor)
+    SC, mbs, chains, _ = _build_arm(links, q0, n_elements, order, modulus_factor, gravity, initial, tau=tau,
+                                    kelvin_voigt=kelvin_voigt)
     sensors = {}
-    for name, node in (("hub1", n1[0]), ("tip1", n1[-1]), ("hub2", n2[0]), ("tip2", n2[-1])):
-        for kind, ovt in (("p", exu.OutputVariableType.Position), ("r", exu.OutputVariableType.Rotation)):
-            sensors[name + kind] = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=ovt,
-                                                                storeInternal=True, writeToFile=False))
+    for i, nodes in enumerate(chains):
+        for name, node in ((f"hub{i + 1}", nodes[0]), (f"tip{i + 1}", nodes[-1])):
+            for kind, ovt in (("p", exu.OutputVariableType.Position), ("r", exu.OutputVariableType.Rotation)):
+                sensors[name + kind] = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=ovt,
+                                                                    storeInternal=True, writeToFile=False))
     mbs.Assemble()
     ss, stype = _settings(t_end, step, solver)
     build_s = time.perf_counter() - t_build
@@ -185,21 +269,23 @@ def simulate_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step,
 
     grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out) if grid is None else np.asarray(grid, float)
     data = {k: mbs.GetSensorStoredData(s) for k, s in sensors.items()}
-    ts = data["tip2p"][:, 0]
+    ts = data[f"tip{N}p"][:, 0]
 
     def at(key, col):
         return np.interp(grid, ts, data[key][:, col])
 
-    tip = np.column_stack([at("tip2p", 1), at("tip2p", 2)])
-    phi = {k: at(k + "r", 3) for k in ("hub1", "tip1", "hub2", "tip2")}
-    q = np.column_stack([phi["hub1"], phi["hub2"] - phi["tip1"]])   # q_r2 from link 1's tip tangent
+    tip = np.column_stack([at(f"tip{N}p", 1), at(f"tip{N}p", 2)])
+    phi = {k[:-1]: at(k, 3) for k in sensors if k.endswith("r")}
+    # q_r1 from the x axis, q_r,i+1 from link i's tip tangent (its tip node's rotation)
+    q = np.column_stack([phi["hub1"]] + [phi[f"hub{i + 1}"] - phi[f"tip{i}"] for i in range(1, N)])
     defl = []
-    for hub, tipn in (("hub1", "tip1"), ("hub2", "tip2")):
-        dx, dy = at(tipn + "p", 1) - at(hub + "p", 1), at(tipn + "p", 2) - at(hub + "p", 2)
-        a = phi[hub]
+    for i in range(1, N + 1):
+        dx, dy = at(f"tip{i}p", 1) - at(f"hub{i}p", 1), at(f"tip{i}p", 2) - at(f"hub{i}p", 2)
+        a = phi[f"hub{i}"]
         defl.append(-np.sin(a) * dx + np.cos(a) * dy)            # local y of the tip in the hub frame
     return ExudynRun(grid, tip, q, np.column_stack(defl), build_s, simulate_s,
-                     {"steps": ss.timeIntegration.numberOfSteps, "solver": solver})
+                     {"steps": ss.timeIntegration.numberOfSteps, "solver": solver, "gravity": tuple(gravity),
+                      "kelvin_voigt": kelvin_voigt})
 
 
 def run_exudyn(t_samples, tau_samples, q0, t_end, dt_out, n_elements, step):
