@@ -34,11 +34,20 @@ DEFLECTION_LIMIT = 0.05
 
 @dataclass(frozen=True)
 class ArmOptions:
+    """``static_shapes``: loads of links.STATIC_LOADS ("tip_force", "tip_moment", "uniform",
+    "linear") whose static deflection shapes augment every link's basis (links.py: the kept
+    modes alone miss the static sag under gravity); a tuple of names or one comma-separated
+    string, stored validated in canonical order. Default none: the modes alone."""
     basis: str = "loaded"            # link mode basis: "loaded", "locked" or "cantilever"
     foreshortening: bool = True      # second-order geometric terms (and stiffening)
     gravity: tuple[float, float] = (0.0, 0.0)   # m/s² in the plane of motion
     damping_ratio: float = 0.0       # modal damping ratio of every kept mode, or
     rayleigh: tuple[float, float] | None = None  # (α, β): B_ee = α M_ee(0) + β K_ee
+    static_shapes: tuple[str, ...] = ()   # static shapes added to each link's modes (links.py)
+
+    def __post_init__(self):
+        from .links import static_shape_names
+        object.__setattr__(self, "static_shapes", static_shape_names(self.static_shapes))
 
 
 def _rot(theta):
@@ -89,7 +98,7 @@ class ArmModel:
         if not all(math.isfinite(v) for v in (spec.mass_per_length, spec.EI, *load)):
             raise bad
         try:
-            lm = reduce_link(spec, basis, load)
+            lm = reduce_link(spec, basis, load, self.options.static_shapes)
         except (ArithmeticError, np.linalg.LinAlgError, BeamModelError):
             raise bad from None
         if not all(np.all(np.isfinite(a)) for a in (lm.basis_frequencies_hz, lm.scale, lm.Mphi, lm.K, lm.G1, lm.G2,
@@ -151,13 +160,14 @@ class ArmModel:
         self.K_ee = K_ee
         M0 = ca.Function("M0", [q], [M])(np.zeros(n)).full()
         self.B_ee = self._damping(M0[N:, N:], K_ee)
-        f = ca.mtimes(ca.jacobian(Mqd, q), qd) - ca.gradient(T, q) + ca.gradient(V, q)
+        # (∂(Mq̇)/∂q) q̇ as one directional derivative: the full Jacobian times q̇ is 7x larger
+        f = ca.jtimes(Mqd, q, qd) - ca.gradient(T, q) + ca.gradient(V, q)
         f = f + ca.vertcat(ca.SX.zeros(N), ca.mtimes(ca.DM(self.B_ee), qd[N:]))
         tau = ca.SX.sym("tau", N)
         Q = ca.vertcat(tau, ca.SX.zeros(self.n_elastic))
         qdd = ca.solve(M, Q - f)
         Jtip = ca.jacobian(tip, q)
-        gamma = ca.mtimes(ca.jacobian(ca.mtimes(Jtip, qd), q), qd)
+        gamma = ca.jtimes(ca.mtimes(Jtip, qd), q, qd)
         x = ca.vertcat(q, qd)
         xdot = ca.vertcat(qd, qdd)
         self.q_sym, self.qd_sym, self.tau_sym = q, qd, tau

@@ -22,15 +22,17 @@ solvers (``direct``, ``shooting``) take an ArmOCP and return an ``OCPSolution``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from .model import ArmModel
-from .trajectory import ReachError, rigid_ik, rigid_joint_trajectory
+from .trajectory import ReachError, rigid_ik, rigid_joint_trajectory, task_functions
 
 
 @dataclass(frozen=True)
@@ -43,28 +45,36 @@ class Weights:
 
     @classmethod
     def from_tolerances(cls, horizon_s: float, position_m: float, velocity_m_s: float,
-                        acceleration_rad_s2: float, n_joints: int) -> "Weights":
+                        acceleration_rad_s2: float, n_joints: int, angle_rad: float | None = None,
+                        angular_velocity_rad_s: float | None = None) -> "Weights":
         """Eq. (3.8): 1/A_p = T·(largest allowed tip error)², 1/A_v = T·(largest allowed tip
-        velocity error)², 1/B = T·(largest allowed joint acceleration change)², T = tf⁺ − t0⁻."""
+        velocity error)², 1/B = T·(largest allowed joint acceleration change)², T = tf⁺ − t0⁻;
+        with ``angle_rad`` and ``angular_velocity_rad_s`` (an oriented task: the tool angle as a
+        third task coordinate) A_p and A_v get a third entry [1/(rad²·s), s/rad²] the same way."""
         T = float(horizon_s)
-        return cls((1 / (T * position_m**2),) * 2, (1 / (T * velocity_m_s**2),) * 2,
-                   (1 / (T * acceleration_rad_s2**2),) * n_joints)
+        position, velocity = (1 / (T * position_m**2),) * 2, (1 / (T * velocity_m_s**2),) * 2
+        if angle_rad is not None:
+            position += (1 / (T * angle_rad**2),)
+            velocity += (1 / (T * angular_velocity_rad_s**2),)
+        return cls(position, velocity, (1 / (T * acceleration_rad_s2**2),) * n_joints)
 
 
 def static_pose(model: ArmModel, target, q_guess, tol: float = 1e-13, max_iter: int = 50):
     """(q̄_r, q̄_e) of Eq. (2.6): at rest in static equilibrium, f_e(q̄_r, q̄_e, 0, 0) = 0, with the
-    deflected tip at ``target`` [m]. Newton's method on both conditions together (minimum-norm
+    deflected tip at ``target`` [m] (or, given three values, the tip and the tool angle [rad]:
+    ``trajectory.task_functions``). Newton's method on both conditions together (minimum-norm
     steps when the arm is redundant), started from the rigid IK of the target."""
     N = model.n_joints
     target = np.asarray(target, float)
     q_rigid = rigid_ik(model, target, q_guess)
     q = np.concatenate([q_rigid, np.zeros(model.n_elastic)])
-    fn = _static_residual(model)
+    fn = _static_residual(model, oriented=target.size == 3)
     with np.errstate(all="ignore"):         # a diverging Newton is reported below
         for _ in range(max_iter):
             r, J = (a.full() for a in fn(q, target))
             r = r.ravel()
-            if np.linalg.norm(r[:2]) < tol and np.linalg.norm(r[2:]) <= tol * max(1.0, np.abs(model.K_ee @ q[N:]).max()):
+            d = target.size
+            if np.linalg.norm(r[:d]) < tol and np.linalg.norm(r[d:]) <= tol * max(1.0, np.abs(model.K_ee @ q[N:]).max()):
                 return q[:N], q[N:]
             if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
                 break
@@ -74,22 +84,30 @@ def static_pose(model: ArmModel, target, q_guess, tol: float = 1e-13, max_iter: 
         f"no static equilibrium with the tip at {target.tolist()} ({residual})"))
 
 
-def _static_residual(model: ArmModel) -> ca.Function:
-    if getattr(model, "_static_residual", None) is None:
-        q, target = model.q_sym, ca.SX.sym("target", 2)
-        r = ca.vertcat(model.tip(q) - target, model.elastic_force(q)[model.n_joints:])
-        model._static_residual = ca.Function("static_residual", [q, target], [r, ca.jacobian(r, q)])
-    return model._static_residual
+_STATIC_RESIDUALS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _static_residual(model: ArmModel, oriented: bool = False) -> ca.Function:
+    cache = _STATIC_RESIDUALS.setdefault(model, {})
+    if oriented not in cache:
+        task = task_functions(model, oriented)[0]
+        q, target = model.q_sym, ca.SX.sym("target", 2 + oriented)
+        r = ca.vertcat(task(q) - target, model.elastic_force(q)[model.n_joints:])
+        cache[oriented] = ca.Function("static_residual", [q, target], [r, ca.jacobian(r, q)])
+    return cache[oriented]
 
 
 class ArmOCP:
     """The optimal-control problem (3.3)–(3.9), (3.18) for one arm, path, weights and horizon.
 
     ``path`` is a callable t → (x̄, x̄̇, x̄̈) (see trajectory.StraightPath) with attributes t0 and
-    tf; the horizon [t_start, t_end] ⊇ [t0, tf] [s]; ``elbow_guess`` picks the IK branch."""
+    tf, each (n_t, 2), or (n_t, 3) with the tool angle as a third task coordinate
+    (trajectory.OrientedPath); the horizon [t_start, t_end] ⊇ [t0, tf] [s]; ``elbow_guess``
+    picks the IK branch. ``redundancy`` (trajectory.MinimumNorm) resolves an arm with more
+    joints than task coordinates, for which the rigid IK (3.1) is not unique."""
 
     def __init__(self, model: ArmModel, path, weights: Weights, t_start: float, t_end: float,
-                 elbow_guess):
+                 elbow_guess, redundancy=None):
         if not (t_start <= path.t0 and path.tf <= t_end):
             raise ValueError("the horizon must contain the motion")
         self.model, self.path, self.weights = model, path, weights
@@ -97,7 +115,13 @@ class ArmOCP:
         self.elbow_guess = np.asarray(elbow_guess, float)
         N, M = model.n_joints, model.n_elastic
         self.n_joints, self.n_elastic = N, M
-        self.nx, self.nu, self.np = 2 * (N + M), N, 3 * N + 4
+        self.n_task = d = path(np.array([self.t_start]))[0].shape[1]
+        if len(weights.position) != d or len(weights.velocity) != d:
+            raise ValueError(f"the path has {d} task coordinates, the weights {len(weights.position)}")
+        if N > d and redundancy is None:
+            raise ValueError(f"{N} joints and {d} task coordinates: give the redundancy resolution")
+        self.redundancy, self._motion = redundancy, None
+        self.nx, self.nu, self.np = 2 * (N + M), N, 3 * N + 2 * d
         self._build()
         self.x_start = self._boundary(self.t_start)
         self.x_end = self._boundary(self.t_end)
@@ -108,7 +132,8 @@ class ArmOCP:
         x, u, p = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("p", self.np)
         dqr, qe, dqrd, qed = x[:N], x[N:N + M], x[N + M:2 * N + M], x[2 * N + M:]
         qr_ref, qrd_ref, qrdd_ref = p[:N], p[N:2 * N], p[2 * N:3 * N]
-        tip_ref, tipd_ref = p[3 * N:3 * N + 2], p[3 * N + 2:]
+        d = self.n_task
+        tip_ref, tipd_ref = p[3 * N:3 * N + d], p[3 * N + d:]
         q = ca.vertcat(qr_ref + dqr, qe)
         qd = ca.vertcat(qrd_ref + dqrd, qed)
         qrdd = qrdd_ref + u
@@ -119,15 +144,30 @@ class ArmOCP:
         tip = m.tip(q)
         phi_r, phi_e = m.tip_jacobian(q)
         tipd = ca.mtimes(phi_r, qd[:N]) + ca.mtimes(phi_e, qed)                    # (2.3)
+        y, yd = tip, tipd
+        if d == 3:                      # with the tool angle and its rate: the last link's tip tangent
+            task, _, _, task_rate = task_functions(m, oriented=True)
+            y, yd = task(q), task_rate(q, ca.vertcat(qd[:N], qed))
         w = self.weights
-        r = ca.vertcat(np.sqrt(w.position) * (tip - tip_ref), np.sqrt(w.velocity) * (tipd - tipd_ref),
+        r = ca.vertcat(np.sqrt(w.position) * (y - tip_ref), np.sqrt(w.velocity) * (yd - tipd_ref),
                        np.sqrt(w.control) * u)                                    # ½|r|² = L of (3.7)
         tau = ca.mtimes(Mq[:N, :N], qrdd) + ca.mtimes(Mq[:N, N:], qedd) + f[:N]    # (2.1), Sec. 3.6
         self.sym = {"x": x, "u": u, "p": p, "xdot": xdot, "residual": r, "L": 0.5 * ca.dot(r, r)}
         self.ode = ca.Function("ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
         self.residual = ca.Function("residual", [x, u, p], [r], ["x", "u", "p"], ["r"])
-        self.outputs = ca.Function("outputs", [x, u, p], [q, qd, ca.vertcat(qrdd, qedd), tau, tip, tipd],
-                                   ["x", "u", "p"], ["q", "qd", "qdd", "tau", "tip", "tipd"])
+        self.outputs = ca.Function("outputs", [x, u, p], [q, qd, ca.vertcat(qrdd, qedd), tau, tip, tipd, y],
+                                   ["x", "u", "p"], ["q", "qd", "qdd", "tau", "tip", "tipd", "task"])
+
+    def with_path(self, path) -> "ArmOCP":
+        """The same problem (model, weights, horizon and the symbolic functions, so a solver
+        built for this one serves it: ``DirectSolver.retarget``) for another desired ``path``,
+        with its own reference and boundary states (3.18)."""
+        if not (self.t_start <= path.t0 and path.tf <= self.t_end):
+            raise ValueError("the horizon must contain the motion")
+        new = copy.copy(self)
+        new.path, new._motion = path, None
+        new.x_start, new.x_end = new._boundary(new.t_start), new._boundary(new.t_end)
+        return new
 
     # -- time-dependent data ----------------------------------------------------------------------
     def reference(self, t) -> np.ndarray:
@@ -137,7 +177,13 @@ class ArmOCP:
         order = np.argsort(t, kind="stable")
         ts = t[order]
         pos, vel, acc = self.path(ts)
-        qr, qrd, qrdd = rigid_joint_trajectory(self.model, ts, pos, vel, acc, self.elbow_guess)
+        if self.redundancy is None:
+            qr, qrd, qrdd = rigid_joint_trajectory(self.model, ts, pos, vel, acc, self.elbow_guess)
+        else:
+            if self._motion is None:
+                self._motion = self.redundancy.trajectory(self.model, self.path, self.t_start, self.t_end,
+                                                          self.elbow_guess, oriented=self.n_task == 3)
+            qr, qrd, qrdd = self._motion(ts)
         out = np.empty((t.size, self.np))
         out[order] = np.hstack([qr, qrd, qrdd, pos, vel])
         return out
@@ -146,7 +192,7 @@ class ArmOCP:
         """x(t0⁻), x(tf⁺) of (3.18): the static pose (2.6) relative to the rigid reference."""
         p = self.reference([t])[0]
         N = self.n_joints
-        qr, qe = static_pose(self.model, p[3 * N:3 * N + 2], p[:N])
+        qr, qe = static_pose(self.model, p[3 * N:3 * N + self.n_task], p[:N])
         return np.concatenate([qr - p[:N], qe, np.zeros(self.nx // 2)])
 
     # -- results ----------------------------------------------------------------------------------
@@ -157,11 +203,14 @@ class ArmOCP:
         p = self.reference(t) if p is None else p
         n = len(t)
         out = self.outputs.map(n)(np.asarray(x).T, np.asarray(u).T, p.T)
-        q, qd, qdd, tau, tip, tipd = (a.full().T for a in out)
-        N = self.n_joints
-        return {"t": np.asarray(t, float), "q": q, "qd": qd, "qdd": qdd, "tau": tau, "tip": tip,
-                "tip_velocity": tipd, "desired": p[:, 3 * N:3 * N + 2], "desired_velocity": p[:, 3 * N + 2:],
-                "reference_q": p[:, :N]}
+        q, qd, qdd, tau, tip, tipd, task = (a.full().T for a in out)
+        N, d = self.n_joints, self.n_task
+        H = {"t": np.asarray(t, float), "q": q, "qd": qd, "qdd": qdd, "tau": tau, "tip": tip,
+             "tip_velocity": tipd, "desired": p[:, 3 * N:3 * N + 2], "desired_velocity": p[:, 3 * N + d:3 * N + d + 2],
+             "reference_q": p[:, :N]}
+        if d == 3:
+            H["tool_angle"], H["desired_tool_angle"] = task[:, 2], p[:, 3 * N + 2]
+        return H
 
 
 @dataclass

@@ -3,6 +3,10 @@
 
 from __future__ import annotations
 
+import weakref
+from dataclasses import dataclass
+
+import casadi as ca
 import numpy as np
 
 
@@ -29,18 +33,43 @@ class ReachError(ValueError):
     """A target is out of reach or the path passes through a singular configuration."""
 
 
+_TASKS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def task_functions(model, oriented: bool = False) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+    """The task coordinates y(q) of the arm and their derivatives: y = the tip (x, y) [m]
+    (Eq. (2.3)), followed, when ``oriented``, by the tool's angle, the tangent angle of the last
+    link at its tip [rad]. Returns the CasADi functions y(q), ∂y/∂q_r (q), γ(q, q̇) with
+    ÿ = ∂y/∂q q̈ + γ, and ẏ(q, q̇) = ∂y/∂q q̇ (joints and modes)."""
+    cache = _TASKS.setdefault(model, {})
+    if oriented not in cache:
+        q, qd, N = model.q_sym, model.qd_sym, model.n_joints
+        y = model.tip(q)
+        if oriented:
+            y = ca.vertcat(y, model.frames(q)[2, -1])
+        J = ca.jacobian(y, q)
+        gamma = ca.mtimes(ca.jacobian(ca.mtimes(J, qd), q), qd)
+        cache[oriented] = (ca.Function("task", [q], [y]), ca.Function("task_jacobian", [q], [J[:, :N]]),
+                           ca.Function("task_gamma", [q, qd], [gamma]),
+                           ca.Function("task_rate", [q, qd], [ca.mtimes(J, qd)]))
+    return cache[oriented]
+
+
 def rigid_ik(model, target, q_guess, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
-    """Joint angles q_r with φ(q_r, 0) = target (Eq. (3.1), first line), by Newton's method
-    with the pseudo-inverse φ_r⁺ = (φ_rᵀφ_r)⁻¹φ_rᵀ. ``q_guess`` selects the elbow."""
+    """Joint angles q_r with y(q_r, 0) = target (Eq. (3.1), first line), by Newton's method
+    with the pseudo-inverse φ_r⁺ (minimum-norm steps for a redundant arm). ``target``: the tip
+    (x, y) [m], or (x, y, tool angle [rad]) for an oriented task (``task_functions``).
+    ``q_guess`` selects the elbow (and, for a redundant arm, the pose near which it ends)."""
     q = np.asarray(q_guess, float).copy()
     zeros = np.zeros(model.n_elastic)
     target = np.asarray(target, float)
+    task, jac = task_functions(model, oriented=target.size == 3)[:2]
     for _ in range(max_iter):
         full = np.concatenate([q, zeros])
-        r = target - model.tip(full).full().ravel()
+        r = target - task(full).full().ravel()
         if np.linalg.norm(r) < tol:
             return q
-        Jr = model.tip_jacobian(full)[0].full()
+        Jr = jac(full).full()
         if np.linalg.svd(Jr, compute_uv=False).min() < 1e-9:
             raise ReachError(f"singular configuration at q = {np.round(q, 6).tolist()} on the way to {target.tolist()}")
         q = q + np.linalg.pinv(Jr) @ r
@@ -48,8 +77,15 @@ def rigid_ik(model, target, q_guess, tol: float = 1e-12, max_iter: int = 50) -> 
 
 
 def rigid_joint_trajectory(model, t, x, xd, xdd, q_guess):
-    """q_r*, q̇_r*, q̈_r* of Eq. (3.1): the joint motion of the rigid arm that follows x(t)."""
+    """q_r*, q̇_r*, q̈_r* of Eq. (3.1): the joint motion of the rigid arm that follows the task
+    path x(t) (n_t, 2) [m], or (n_t, 3) with the tool angle [rad], when the task determines it:
+    as many task coordinates as joints (for a redundant arm see :class:`MinimumNorm`)."""
     N = model.n_joints
+    x = np.asarray(x, float)
+    if x.shape[1] < N:
+        raise ValueError(f"{N} joints and {x.shape[1]} task coordinates: the rigid IK (3.1) is not unique; "
+                         "resolve the redundancy (MinimumNorm)")
+    _, jac, gam, _ = task_functions(model, oriented=x.shape[1] == 3)
     zeros = np.zeros(model.n_elastic)
     q = np.zeros((len(t), N))
     qd = np.zeros_like(q)
@@ -58,11 +94,77 @@ def rigid_joint_trajectory(model, t, x, xd, xdd, q_guess):
     for k in range(len(t)):
         q[k] = guess = rigid_ik(model, x[k], guess)
         full = np.concatenate([q[k], zeros])
-        Jp = np.linalg.pinv(model.tip_jacobian(full)[0].full())
+        Jp = np.linalg.pinv(jac(full).full())
         qd[k] = Jp @ xd[k]
-        gamma = model.gamma(full, np.concatenate([qd[k], zeros])).full().ravel()
+        gamma = gam(full, np.concatenate([qd[k], zeros])).full().ravel()
         qdd[k] = Jp @ (xdd[k] - gamma)
     return q, qd, qdd
+
+
+def rigid_motion(model, path, t, q_guess, redundancy=None):
+    """q_r*, q̇_r*, q̈_r* (n_t, N) of Eq. (3.1) at the increasing times ``t`` [s] for the task path
+    ``path``: pointwise IK when the task determines the joints, else by ``redundancy``
+    (:class:`MinimumNorm`) integrated from t[0]."""
+    t = np.asarray(t, float)
+    if redundancy is None:
+        return rigid_joint_trajectory(model, t, *path(t), q_guess)
+    y0 = path(t[:1])[0]
+    return redundancy.trajectory(model, path, float(t[0]), float(t[-1]), q_guess, oriented=y0.shape[1] == 3)(t)
+
+
+@dataclass(frozen=True)
+class MinimumNorm:
+    """A stated resolution of a redundant arm (more joints than task coordinates): the
+    minimum-norm joint velocity plus a posture term, the resolved-rate law
+
+        q̇_r = J⁺ ẏ + k (I − J⁺J)(q_p − q_r),    J = ∂y/∂q_r (rigid links), J⁺ = Jᵀ(JJᵀ)⁻¹,
+
+    integrated from the start pose q_p (the rigid IK of the path's start from the elbow guess),
+    which is also the posture the null-space term pulls towards with the rate ``posture_gain``
+    k [1/s] (0: none, the pure minimum-norm motion; the self-motion it adds decays as e^{−kt}
+    and is zero at rest in the start pose). q̈_r = ∂g/∂q_r q̇_r + J⁺ ÿ for q̇_r = g(q_r, ẏ)
+    (the task's γ term enters through J⁺'s dependence on q_r: exact differentiation of g by
+    CasADi). The integration (DOP853, rtol 1e-12) is checked: the task must stay on the path
+    to 1e-9 m."""
+    posture_gain: float = 0.0
+
+    def trajectory(self, model, path, t_start: float, t_end: float, q_guess, oriented: bool = False):
+        """A callable t → (q_r*, q̇_r*, q̈_r*) over [t_start, t_end] for the task path ``path``."""
+        from scipy.integrate import solve_ivp
+        N = model.n_joints
+        task, jac = task_functions(model, oriented)[:2]
+        d = 2 + oriented
+        q_s, yd_s = ca.SX.sym("q", N), ca.SX.sym("yd", d)
+        full = ca.vertcat(q_s, ca.DM.zeros(model.n_elastic))
+        J = jac(full)
+        Jp = ca.mtimes(J.T, ca.inv(ca.mtimes(J, J.T)))
+        q_start = rigid_ik(model, path(np.array([t_start]))[0][0, :d], q_guess)
+        g = ca.mtimes(Jp, yd_s) + self.posture_gain * ca.mtimes(ca.DM.eye(N) - ca.mtimes(Jp, J), ca.DM(q_start) - q_s)
+        rate = ca.Function("rate", [q_s, yd_s], [g, ca.jacobian(g, q_s), Jp])
+
+        def rhs(tt, q):
+            _, yd, _ = path(np.array([tt]))
+            return rate(q, yd[0, :d])[0].full().ravel()
+        sol = solve_ivp(rhs, (t_start, t_end), q_start, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True,
+                        max_step=(t_end - t_start) / 200)
+        if not sol.success:
+            raise ReachError(f"the minimum-norm joint motion could not be integrated ({sol.message})")
+
+        def motion(ts):
+            ts = np.atleast_1d(np.asarray(ts, float))
+            y, yd, ydd = (a[:, :d] for a in path(ts))
+            q = sol.sol(np.clip(ts, t_start, t_end)).T
+            qd, qdd = np.empty_like(q), np.empty_like(q)
+            for k in range(ts.size):
+                g_k, dg, Jp_k = (a.full() for a in rate(q[k], yd[k]))
+                qd[k] = g_k.ravel()
+                qdd[k] = dg @ qd[k] + Jp_k @ ydd[k]
+            off = max(float(np.linalg.norm(task(np.concatenate([q[k], np.zeros(model.n_elastic)])).full().ravel()
+                                           - y[k])) for k in range(ts.size))
+            if off > 1e-9:
+                raise ReachError(f"the minimum-norm joint motion leaves the path by {off:.3g} m (a singular pose?)")
+            return q, qd, qdd
+        return motion
 
 
 def rigid_torques(model, q, qd, qdd) -> np.ndarray:
@@ -153,3 +255,24 @@ class SplinePath(StraightPath):
         d, dd, ddd = cycloidal(t, self.t0, self.duration)
         p, p1, p2 = self.spline(d), self.spline(d, 1), self.spline(d, 2)
         return p, p1 * dd[:, None], p2 * dd[:, None] ** 2 + p1 * ddd[:, None]
+
+
+class OrientedPath:
+    """A tip path with the tool's angle as a third task coordinate: ``path`` (x̄, its rates)
+    and the angle φ̄(t) = φ_start + (φ_end − φ_start) Δ(t) [rad] with the cycloidal profile Δ of
+    Eq. (4.4) over the move, whatever the path's shape; __call__ gives (n_t, 3) arrays
+    (x, y, φ) and their first and second time derivatives [m, rad; /s; /s²]."""
+
+    def __init__(self, path, angle_start: float, angle_end: float):
+        self.path = path
+        self.angles = (float(angle_start), float(angle_end))
+        self.t0, self.tf = path.t0, path.tf
+        self.breaks = tuple(getattr(path, "breaks", ()))
+
+    def __call__(self, t):
+        t = np.atleast_1d(np.asarray(t, float))
+        pos, vel, acc = self.path(t)
+        d, dd, ddd = cycloidal(t, self.t0, self.tf - self.t0)
+        span = self.angles[1] - self.angles[0]
+        return (np.column_stack([pos, self.angles[0] + span * d]), np.column_stack([vel, span * dd]),
+                np.column_stack([acc, span * ddd]))

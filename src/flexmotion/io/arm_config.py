@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
-from ..arm.links import LinkSpec
+from ..arm.links import RECOMMENDED_STATIC_SHAPES, LinkSpec
 from ..arm.model import ArmOptions
 from ..arm.shooting import MAX_LEGS, MAX_STEPS
 from .errors import InputError
@@ -49,8 +49,8 @@ class LinkConfig(Strict):
     tip_mass: float = quantity("tip mass", "kg", *MASS, 0.0)
     tip_inertia: float = quantity("tip rotary inertia", "kg m^2", *INERTIA, 0.0)
     elements: Annotated[int, Field(ge=1, le=500)] = 10
-    modes: Annotated[int, Field(ge=1, le=MAX_LINK_MODES)] = Field(
-        1, description=f"elastic modes kept for the link, range [1, {MAX_LINK_MODES}]")
+    modes: Annotated[int, Field(ge=0, le=MAX_LINK_MODES)] = Field(
+        0, description=f"vibration modes kept for the link besides model.static_shapes, range [0, {MAX_LINK_MODES}]")
 
     @model_validator(mode="after")
     def _modes(self):
@@ -85,6 +85,20 @@ class ModelConfig(Strict):
         [0.0, 0.0], description=in_range("gravity in the plane of motion (x, y)", "m/s^2", -1e3, 1e3))
     q0: Angles | None = Field(None, description=in_range("initial joint angles", "rad", *ANGLE))
     damping: DampingConfig = DampingConfig()
+    # static deflection shapes added to every link's modes (arm/links.py); by default those of
+    # a tip force, a tip moment and a uniform load (docs/arm_basis.md); [] for modes alone
+    static_shapes: Annotated[list[Literal["tip_force", "tip_moment", "uniform", "linear"]],
+                             Field(max_length=4)] = Field(
+        list(RECOMMENDED_STATIC_SHAPES),
+        description="loads whose static deflection shapes augment each link's basis: tip_force, tip_moment, "
+                    "uniform (weight, translational acceleration), linear (angular acceleration)")
+
+    @model_validator(mode="after")
+    def _static_shapes(self):
+        repeated = next((n for n in self.static_shapes if self.static_shapes.count(n) > 1), None)
+        if repeated is not None:
+            raise ValueError(f"static_shapes: {repeated!r} is given twice")
+        return self
 
 
 Point = Annotated[list[bounded(*COORDINATE)], Field(min_length=2, max_length=2)]
@@ -105,6 +119,13 @@ class MoveConfig(Strict):
     elbow_guess: Angles | None = Field(None, description=in_range("joint angles picking the IK branch", "rad", *ANGLE))
     dt: float = quantity("output and torque sample step, at most duration/20 (the grid to t_end must fit in "
                          "memory, see io/limits.py)", "s", 0.0, MOVE_TIME[1] / 20, 0.002, lo_open=True)
+    tip_angle: Annotated[list[bounded(*ANGLE)], Field(min_length=2, max_length=2)] | None = Field(
+        None, description=in_range("tool angle (the last link's tip tangent) at the start and the end, a third "
+                                   "task coordinate moving with the cycloidal profile (4.4)", "rad", *ANGLE))
+    redundancy: Literal["minimum_norm"] | None = Field(
+        None, description="resolution of an arm with more joints than task coordinates: the minimum-norm joint "
+                          "velocity plus a posture term (trajectory.MinimumNorm)")
+    posture_gain: float = quantity("rate of the posture term of the minimum-norm resolution", "1/s", 0.0, 1e3, 0.0)
 
     @model_validator(mode="after")
     def _via(self):
@@ -124,6 +145,16 @@ class MoveConfig(Strict):
     def t_end(self) -> float:
         return self.t0 + self.duration + self.t_after
 
+    @property
+    def n_task(self) -> int:
+        """Task coordinates: the tip (2), and the tool angle (3) when ``tip_angle`` is given."""
+        return 2 if self.tip_angle is None else 3
+
+    def resolution(self):
+        """The trajectory.MinimumNorm of ``redundancy``, or None."""
+        from ..arm.trajectory import MinimumNorm
+        return None if self.redundancy is None else MinimumNorm(self.posture_gain)
+
     def ik_guess(self, n_joints: int) -> list[float]:
         """``elbow_guess``, or 0 for the first joint and 0.5 rad for the others: a bent arm
         (the straight one is singular), picking the branch with positive relative angles."""
@@ -142,11 +173,14 @@ class MoveConfig(Strict):
         return np.linspace(0.0, self.t_end, self.intervals() + 1)
 
     def path(self):
-        from ..arm.trajectory import PolylinePath, SplinePath, StraightPath
+        """The tip path, with the tool angle (trajectory.OrientedPath) when ``tip_angle`` is given."""
+        from ..arm.trajectory import OrientedPath, PolylinePath, SplinePath, StraightPath
         if self.shape == "line":
-            return StraightPath(self.start, self.end, self.t0, self.duration)
-        cls = PolylinePath if self.shape == "polyline" else SplinePath
-        return cls([self.start, *self.via, self.end], self.t0, self.duration)
+            path = StraightPath(self.start, self.end, self.t0, self.duration)
+        else:
+            cls = PolylinePath if self.shape == "polyline" else SplinePath
+            path = cls([self.start, *self.via, self.end], self.t0, self.duration)
+        return path if self.tip_angle is None else OrientedPath(path, *self.tip_angle)
 
 
 def _as_list(value):
@@ -170,6 +204,9 @@ class TolerancesConfig(Strict):
     position: float = quantity("largest allowed tip position error", "m", 1e-9, 1e3)
     velocity: float = quantity("largest allowed tip velocity error", "m/s", 1e-9, 1e3)
     acceleration: float = quantity("largest allowed joint acceleration change", "rad/s^2", 1e-6, 1e6)
+    angle: float | None = quantity("largest allowed tool angle error (with move.tip_angle)", "rad", 1e-9, 10.0, None)
+    angular_velocity: float | None = quantity("largest allowed tool angular velocity error (with move.tip_angle)",
+                                              "rad/s", 1e-9, 1e3, None)
 
 
 class DirectConfig(Strict):
@@ -220,18 +257,25 @@ class OCPConfig(Strict):
             raise ValueError(f"{missing[0]}: required (or give [ocp.tolerances])")
         return self
 
-    def weights(self, n_joints: int, horizon_s: float):
+    def weights(self, n_joints: int, horizon_s: float, n_task: int = 2):
+        """A_p, A_v (``n_task`` entries: the tip, and the tool angle) and B (``n_joints``)."""
         from ..arm.ocp import Weights
         if self.tolerances is not None:
             t = self.tolerances
-            return Weights.from_tolerances(horizon_s, t.position, t.velocity, t.acceleration, n_joints)
+            if n_task == 3 and (t.angle is None or t.angular_velocity is None):
+                raise ValueError("ocp.tolerances.angle, ocp.tolerances.angular_velocity: required with move.tip_angle")
+            if n_task == 2 and (t.angle is not None or t.angular_velocity is not None):
+                raise ValueError("ocp.tolerances.angle: only with move.tip_angle (the tool angle as a task coordinate)")
+            return Weights.from_tolerances(horizon_s, t.position, t.velocity, t.acceleration, n_joints,
+                                           t.angle, t.angular_velocity)
 
         def diag(vals, n, name):
             vals = vals * n if len(vals) == 1 else vals
             if len(vals) != n:
                 raise ValueError(f"ocp.{name}: {len(vals)} values for {n} entries")
             return tuple(float(v) for v in vals)
-        return Weights(diag(self.position_weight, 2, "position_weight"), diag(self.velocity_weight, 2, "velocity_weight"),
+        return Weights(diag(self.position_weight, n_task, "position_weight"),
+                       diag(self.velocity_weight, n_task, "velocity_weight"),
                        diag(self.control_weight, n_joints, "control_weight"))
 
 
@@ -245,15 +289,31 @@ class ArmConfig(Strict):
     @model_validator(mode="after")
     def _lengths(self):
         n = len(self.links)
-        coordinates = n + sum(lc.modes for lc in self.links)
+        if not self.model.static_shapes:
+            bare = next((i for i, lc in enumerate(self.links) if lc.modes == 0), None)
+            if bare is not None:
+                raise ValueError(f"links.{bare + 1}.modes: 0 modes and no model.static_shapes leave the link rigid "
+                                 "(give modes >= 1 or static shapes)")
+        coordinates = self.coordinates()
         if coordinates > MAX_COORDINATES:
-            raise ValueError(f"links: {n} joints and {coordinates - n} modes are {coordinates} coordinates "
+            raise ValueError(f"links: {n} joints and {coordinates - n} modes and static shapes are {coordinates} coordinates "
                              f"(at most {MAX_COORDINATES}: the equations of motion would take too long to build)")
+        if self.move is not None:
+            d = self.move.n_task
+            if n < d:
+                raise ValueError(f"move.tip_angle: {n} joints cannot set the tip and the tool angle ({d} task "
+                                 "coordinates)")
+            if n > d and self.move.redundancy is None:
+                raise ValueError(f"move.redundancy: {n} joints and {d} task coordinates (the tip"
+                                 f"{' and the tool angle' if d == 3 else ''}): the rigid IK of Eq. (3.1) is not "
+                                 'unique; give move.tip_angle or redundancy = "minimum_norm"')
+            if n == d and self.move.redundancy is not None:
+                raise ValueError(f"move.redundancy: {n} joints and {d} task coordinates: the arm is not redundant")
         if self.ocp is not None:
             if self.move is None:
                 raise ValueError("move: required with [ocp]")
             try:
-                self.ocp.weights(n, self.move.t_end)
+                self.ocp.weights(n, self.move.t_end, self.move.n_task)
             except ValueError as exc:
                 raise ValueError(str(exc)) from None
         if self.model.q0 is not None and len(self.model.q0) != n:
@@ -275,9 +335,12 @@ class ArmConfig(Strict):
         """Numbers a sample of the output grid holds in ``arm solve`` (the largest user): q, q̇,
         q̈ and the state (5 per coordinate), τ, u and the rigid q_r*, q̇_r*, q̈_r* (5 per joint), the
         tip, its velocity and the desired ones (8), rounded up."""
-        joints = len(self.links)
-        coordinates = joints + sum(lc.modes for lc in self.links)
-        return 5 * coordinates + 6 * joints + 12
+        return 5 * self.coordinates() + 6 * len(self.links) + 12
+
+    def coordinates(self) -> int:
+        """Joints plus elastic coordinates at most: every link's modes and static shapes (a static
+        shape already in the span of the modes is dropped by links.reduce_link)."""
+        return sum(1 + lc.modes + len(self.model.static_shapes) for lc in self.links)
 
     def link_specs(self) -> list[LinkSpec]:
         return [lc.spec() for lc in self.links]
@@ -286,7 +349,8 @@ class ArmConfig(Strict):
         d = self.model.damping
         return ArmOptions(basis=self.model.basis, foreshortening=self.model.foreshortening,
                           gravity=tuple(self.model.gravity), damping_ratio=d.modal_ratio,
-                          rayleigh=None if d.rayleigh is None else tuple(d.rayleigh))
+                          rayleigh=None if d.rayleigh is None else tuple(d.rayleigh),
+                          static_shapes=tuple(self.model.static_shapes))
 
 
 def parse_arm_config(data: dict, source: str = "config") -> ArmConfig:
