@@ -102,10 +102,10 @@ FILE_CASES = [
     pytest.param(dict(set={"links.1.modes": "13"}), "links.1.modes",
                  "less than or equal to 12", id="modes-more-than-the-build-can-take"),
     pytest.param(dict(set={"links.1.modes": "1.5"}), "links.1.modes", "valid integer", id="modes-not-integer"),
-    pytest.param(dict(set={"links.1.modes": "-1"}), "links.1.modes", "greater than or equal to 1",
+    pytest.param(dict(set={"links.1.modes": "-1"}), "links.1.modes", "greater than or equal to 0",
                  id="modes-negative"),
-    pytest.param(dict(set={"links.1.modes": "0"}), "links.1.modes", "greater than or equal to 1",
-                 id="modes-zero"),
+    pytest.param(dict(set={"links.1.modes": "0"}), "links.1.modes", "leave the link rigid",
+                 id="modes-zero-without-static-shapes"),     # the example has static_shapes = []
     pytest.param(dict(add={"model.damping": "rayleigh = [0.1, 1e-4]"}, set={"model.damping.modal_ratio": "0.02"}),
                  "model.damping", "not both", id="damping-both-kinds"),
     pytest.param(dict(add={"links.2": "colour = 1"}), "links.2.colour", "unknown key", id="unknown-key-in-links"),

@@ -104,8 +104,10 @@ def test_simulations_give_both_cases_and_the_banner_marks_every_figure():
     for stem in STEMS[4:]:
         labels = legend_texts(figs[stem])
         assert any(s.startswith("optimised") for s in labels) and any(s.startswith("non-opt") for s in labels)
-    vel_err = figs["fig12_velocity_error"].axes[0].get_lines()[1].get_ydata()  # mm/s
-    np.testing.assert_allclose(vel_err, np.sqrt(2) * 2e-2 * 1e3)
+    # the prediction first (reduced model, beside the simulations), then the two simulations
+    lines = figs["fig12_velocity_error"].axes[0].get_lines()
+    assert lines[0].get_label().startswith("optimised, predicted")
+    np.testing.assert_allclose(lines[2].get_ydata(), np.sqrt(2) * 2e-2 * 1e3)   # mm/s
 
 
 def test_bad_input_names_the_field():

@@ -63,7 +63,10 @@ def test_solve_writes_the_trajectory_summary_and_figures(solved):
     assert SUMMARY_KEYS <= set(summary) and summary["method"] == "direct" and summary["converged"] is True
     v = summary["verification"]
     assert set(v) == {"optimised", "non_optimised"} and set(v["optimised"]) == {"open_loop", "pd"}
-    # the forward simulation driven by the written torques retraces the predicted tip
+    # the paper's loose weights leave a 21 mm tracking error; the exact model under the written
+    # torques retraces the predicted tip to the reduced model's own error (tens of um on this
+    # arm, benchmarks/validation/README.md): 1 % of the tracking error, a margin of ~5
+    assert summary["verified"]["tip_error_max_m"] == v["optimised"]["open_loop"]["tip_error_max_m"]
     assert v["optimised"]["open_loop"]["tip_error_max_m"] == pytest.approx(summary["tip_error_max_m"], rel=1e-2)
     for f in FIGURES:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -148,7 +151,7 @@ BAD = [
     (dict(remove=["move"]), "move", "required"),
     (dict(set={"move.dt": "0.05"}), "move", "dt: 0.05 s is too coarse"),
     (dict(remove=["move.elbow_guess"], append="[[links]]\nlength = 0.3\narea = 1e-4\nsecond_moment = 1e-10\n"
-          "density = 7800.0\nmodulus = 2.1e11\n"), "links", "redundant arms are not supported"),
+          "density = 7800.0\nmodulus = 2.1e11\nmodes = 1\n"), "move.redundancy", "not unique"),
     (dict(remove=["ocp"]), "ocp", "required"),
 ]
 

@@ -311,7 +311,7 @@ def _positive_option(value, name: str) -> float | None:
 @click.option("--out", "out_file", required=True, help="CSV to write: t, tau1..tauN")
 def rigid_torques_cmd(file, out_file):
     """Rigid-model inverse-dynamics torques for the file's [move] (Eqs. 3.1, 4.1-4.4)."""
-    from .arm.trajectory import ReachError, rigid_joint_trajectory, rigid_torques
+    from .arm.trajectory import ReachError, rigid_motion, rigid_torques
     from .io.writers import OutputFile, write_csv
 
     target = _destination(out_file, folder=False)
@@ -320,10 +320,8 @@ def rigid_torques_cmd(file, out_file):
         raise InputError(f"{file}: move: required for rigid-torques")
     mv = cfg.move
     t = mv.output_grid()
-    x, xd, xdd = mv.path()(t)
-    guess = mv.ik_guess(model.n_joints)
     try:
-        q, qd, qdd = rigid_joint_trajectory(model, t, x, xd, xdd, guess)
+        q, qd, qdd = rigid_motion(model, mv.path(), t, mv.ik_guess(model.n_joints), mv.resolution())
     except ReachError as exc:
         raise InputError(f"{file}: move: {exc}") from None
     tau = rigid_torques(model, q, qd, qdd)
@@ -343,8 +341,10 @@ def rigid_torques_cmd(file, out_file):
 @click.option("--dt-out", "dt_out", type=float, default=0.005, show_default=True, help="output step [s]")
 @click.option("--integrator", type=click.Choice(["auto", "bdf", "adams"]), default="auto", show_default=True,
               help="CVODES BDF (stiff) or Adams (non-stiff); auto picks by the highest frequency")
-@click.option("--jit", is_flag=True, help="compile the equations to C first (needs a C compiler)")
-def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
+@click.option("--jit", is_flag=True, help="compile the equations to C first (needs a C compiler; reduced model)")
+@click.option("--model", "model_kind", type=click.Choice(["reduced", "exact"]), default="reduced", show_default=True,
+              help="the reduced (assumed-modes) model of [model] or the geometrically exact one")
+def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit, model_kind):
     """Forward simulation from rest in static equilibrium under the given torques."""
     from .arm.simulate import SimulationError, simulate as run
     from .arm.trajectory import ReachError, rigid_ik
@@ -367,13 +367,22 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit):
         q0_r = list(cfg.model.q0)
     elif cfg.move is not None:
         try:
-            q0_r = rigid_ik(model, cfg.move.start, cfg.move.ik_guess(model.n_joints)).tolist()
+            start = cfg.move.path()(0.0)[0][0]      # the tip (and tool angle) at rest before the move
+            q0_r = rigid_ik(model, start, cfg.move.ik_guess(model.n_joints)).tolist()
         except ReachError as exc:
             raise InputError(f"{file}: move.start: {exc}") from None
     else:   # no silent default pose: the arm would start wherever [0, 0, ...] puts it
         raise InputError(f"--q0: required, {file} has neither [move] (whose start gives q0) nor model.q0")
     try:
-        res = run(model, t_s, tau_s, q0_r, t_end, dt_out, integrator=integrator, jit=jit)
+        if model_kind == "exact":
+            from .arm.solve import RefineError, exact_counterpart
+            try:
+                exact = exact_counterpart(model)
+            except RefineError as exc:
+                raise InputError(f"{file}: {exc}") from None
+            res = exact.simulate(t_s, tau_s, q0_r, t_end, dt_out)
+        else:
+            res = run(model, t_s, tau_s, q0_r, t_end, dt_out, integrator=integrator, jit=jit)
     except SimulationError as exc:
         raise SolverError(f"simulation: {exc}") from None
     head, data = res.columns()
@@ -395,13 +404,17 @@ class Unconverged(Exception):
 @click.option("--method", type=click.Choice(["direct", "shooting"]), default=None,
               help="direct (Hermite-Simpson + Gauss-Newton SQP, fast) or shooting (the paper's); default [ocp].method")
 @click.option("--out", "out_dir", required=True, help="folder for trajectory.csv, summary.json and the figures")
-@click.option("--no-verify", is_flag=True, help="skip the forward simulations that check the torques")
+@click.option("--no-verify", is_flag=True, help="skip the exact-model simulations that check the torques "
+              "(and the refinement)")
+@click.option("--no-refine", is_flag=True, help="do not correct the torques until they hold in the exact model")
 @click.option("--no-figures", is_flag=True, help="write no figures")
 @click.option("--quiet", is_flag=True, help="no progress messages")
-def solve(file, method, out_dir, no_verify, no_figures, quiet):
-    """Optimal joint trajectories and feed-forward torques for the file's [move] (Kim & Lee Sec. 3)."""
+def solve(file, method, out_dir, no_verify, no_refine, no_figures, quiet):
+    """Optimal joint trajectories and feed-forward torques for the file's [move] (Kim & Lee Sec. 3),
+    verified in the geometrically exact model and, when the weights come from [ocp.tolerances],
+    corrected until the exact model's tip meets the position tolerance."""
     from .arm.shooting import ShootingCostError
-    from .arm.solve import RedundantArmError, solve as run
+    from .arm.solve import RefineError, solve as run
     from .arm.trajectory import ReachError
     from .io.provenance import RUN_FILE
     from .io.writers import OutputFolder, dumps, write_csv
@@ -411,12 +424,12 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
     if cfg.move is None or cfg.ocp is None:
         raise InputError(f"{file}: {'move' if cfg.move is None else 'ocp'}: required for arm solve")
     try:
-        res = run(cfg, model, method, verify=not no_verify,
+        res = run(cfg, model, method, verify=not no_verify, refine=False if no_verify or no_refine else None,
                   progress=None if quiet else (lambda message: click.echo(message, err=True)))
+    except RefineError as exc:
+        raise InputError(f"{file}: {exc}") from None
     except ReachError as exc:
         raise InputError(f"{file}: move: {exc}") from None
-    except RedundantArmError as exc:
-        raise InputError(f"{file}: links: {exc}") from None
     except ShootingCostError as exc:
         raise SolverError(f"shooting: {exc}") from None
     sol = res.solution
@@ -428,7 +441,9 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
     marks = _unusable_marks(sol, head, data)
     _run().set_status("non_finite" if any(m.startswith("NOT FINITE") for m in marks) else
                       "unconverged" if not sol.converged else
-                      "verification_failed" if res.verification_error is not None else "ok")
+                      "verification_failed" if res.verification_error is not None else
+                      "tolerance_not_met" if _tolerance_missed(summary) and not no_refine
+                      else "ok")
     managed = ("trajectory.csv", "summary.json", RUN_FILE) + tuple(f + ".png" for f in figures)
     with OutputFolder(out, managed=managed, run=_run()) as tmp:
         write_csv(tmp / "trajectory.csv", head, data, marks)
@@ -444,16 +459,32 @@ def solve(file, method, out_dir, no_verify, no_figures, quiet):
         click.echo(f"flexmotion: warning: {w}", err=True)
     if v and "failed" not in v:
         o, n = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
-        click.echo(f"open-loop simulation, tip error during the move: optimised max {o['tip_error_max_m'] * 1e6:.2f} um "
-                   f"(rms {o['tip_error_rms_m'] * 1e6:.2f}), non-optimised max {n['tip_error_max_m'] * 1e6:.2f} um "
+        click.echo(f"exact model, open loop, tip error during the move: optimised max {o['tip_error_max_m'] * 1e6:.2f} um "
+                   f"(rms {o['tip_error_rms_m'] * 1e6:.2f}), rigid-model torques max {n['tip_error_max_m'] * 1e6:.2f} um "
                    f"(rms {n['tip_error_rms_m'] * 1e6:.2f})")
-    click.echo(f"wrote {out / 'trajectory.csv'} and summary.json")
+    refinement = summary.get("refinement")
+    if refinement and refinement["iterations"]:
+        steps = ", ".join(f"{s['verified_tip_error_max_m'] * 1e6:.3g}" for s in refinement["history"])
+        click.echo(f"refinement: {refinement['iterations']} corrections, exact-model tip error {steps} um "
+                   f"({refinement['stopped']}; kept iteration {refinement['kept']})")
+    click.echo(f"wrote {out / 'trajectory.csv'}, summary.json" + ("" if no_figures else " and the figures"))
     if res.verification_error is not None:
         raise SolverError(f"verification: the forward simulation failed ({res.verification_error}); "
                           f"the solution is in {out}, its summary says verification failed")
     if not sol.converged:
         raise Unconverged(f"{sol.method} did not converge: {sol.status}, residual {sol.residual:.3e} "
                           f"after {sol.iterations} iterations; outputs in {out} are marked unconverged")
+    if _tolerance_missed(summary) and not no_refine:
+        kept = refinement["history"][refinement["kept"]]["verified_tip_error_max_m"]
+        raise Unconverged(f"refinement did not reach the tolerance: the exact-model tip error is {kept * 1e6:.3g} um "
+                          f"against {refinement['tolerance_m'] * 1e6:.3g} um ({refinement['stopped']}); "
+                          f"the best torques are in {out}, summary.json says so")
+
+
+def _tolerance_missed(summary: dict) -> bool:
+    """Whether the refinement ran for a tolerance and did not reach it."""
+    r = summary.get("refinement")
+    return bool(r) and r["tolerance_m"] is not None and not r["met"]
 
 
 def _unusable_marks(sol, head: list[str], data) -> tuple[str, ...]:
@@ -475,7 +506,8 @@ def _solve_figures(res, title: str, folder: Path) -> None:
     if res.verification is not None:
         path = res.ocp.path
         sims = {case: runs["open_loop"][1] for case, runs in res.verification.items()}
-        sims["desired_fn"] = lambda t: path(t)[:2]
+        sims["desired_fn"] = lambda t: tuple(v[:, :2] for v in path(t)[:2])     # the tip, not a tool angle
+        sims["label"] = "exact model"
     for name, fig in solution_figures(res.histories, res.rigid, sims, title,
                                       unconverged=not res.solution.converged).items():
         fig.savefig(folder / f"{name}.png", dpi=110)

@@ -17,6 +17,7 @@ import scipy.linalg
 from ..gantry.design import SolverError
 from ..io.limits import check_grid
 from .model import DEFLECTION_LIMIT, ArmModel
+from .simulate import SimulationError
 from .ocp import ArmOCP, OCPSolution, flag_non_finite, interpolate, non_finite
 from .trajectory import rigid_torques
 
@@ -25,19 +26,16 @@ MAX_DIRECT_STEP = 0.02      # s
 STEP_RESOLUTION = 2.0       # h·ω_max of the stiffest kept mode (with the path's breaks on nodes)
 
 
-class RedundantArmError(ValueError):
-    """More joints than the tip path's two coordinates: q_r*(t) of (3.1) is not unique."""
+class RefineError(ValueError):
+    """Refinement asked for where it cannot run (no tolerance to meet, no exact model)."""
 
 
 def build_problem(cfg, model: ArmModel) -> ArmOCP:
-    """The ArmOCP of an ArmConfig with [move] and [ocp]: horizon [0, t0 + duration + t_after]."""
+    """The ArmOCP of an ArmConfig with [move] and [ocp]: horizon [0, t0 + duration + t_after];
+    the tool angle as a third task coordinate, or the redundancy resolution, as [move] says."""
     mv = cfg.move
-    weights = cfg.ocp.weights(model.n_joints, mv.t_end)
-    if model.n_joints > 2:
-        raise RedundantArmError(
-            f"{model.n_joints} joints: the rigid IK of Eq. (3.1) with phi_r+ = (phi_r^T phi_r)^-1 phi_r^T "
-            "defines q_r*(t) for at most 2 joints of a planar arm; redundant arms are not supported by arm solve")
-    return ArmOCP(model, mv.path(), weights, 0.0, mv.t_end, mv.ik_guess(model.n_joints))
+    weights = cfg.ocp.weights(model.n_joints, mv.t_end, mv.n_task)
+    return ArmOCP(model, mv.path(), weights, 0.0, mv.t_end, mv.ik_guess(model.n_joints), redundancy=mv.resolution())
 
 
 def stiffest_mode_rad_s(ocp: ArmOCP) -> float:
@@ -67,6 +65,9 @@ class SolveResult:
     verification_error: str | None = None   # why a verification simulation failed
     timings: dict = field(default_factory=dict)
     non_finite: list[str] = field(default_factory=list)   # histories with a non-finite value (ocp.non_finite)
+    refinement: object | None = None    # refine.Refinement: the exact-model checks and corrections
+    target: object | None = None        # the path the kept solve followed (a CorrectedPath after refinement)
+    tolerance_m: float | None = None    # [ocp.tolerances] position: the tip tolerance to meet [m]
 
     def summary(self) -> dict:
         sol, H, mv = self.solution, self.histories, self.ocp.path
@@ -95,16 +96,42 @@ class SolveResult:
             "solver": {k: v for k, v in sol.info.items() if np.isscalar(v)},
             "timings_s": self.timings,
         }
+        if "tool_angle" in H:
+            angle = np.abs(H["tool_angle"] - H["desired_tool_angle"])[inside]
+            out["tool_angle_error_max_rad"] = math.nan if unusable else float(angle.max())
         ratio = self.deflection_ratios()
         out["max_link_deflection_ratio"] = ratio
-        out["warnings"] = [f"link {i + 1} bends by {r:.1%} of its length: beyond {DEFLECTION_LIMIT:.0%} the "
-                           "second-order model loses accuracy (slow the move or stiffen the link)"
-                           for i, r in enumerate(ratio) if r > DEFLECTION_LIMIT and sol.converged]
+        out["predicted"] = {"model": "reduced", "tip_error_max_m": out["tip_error_max_m"],
+                            "tip_error_rms_m": out["tip_error_rms_m"]}
+        out["tolerance_m"] = self.tolerance_m
+        if self.refinement is not None:
+            out["refinement"] = self.refinement.to_dict()
         if self.verification_error is not None:
             out["verification"] = {"failed": self.verification_error}
         elif self.verification is not None:
             out["verification"] = {case: {loop: figs.to_dict() for loop, (figs, _) in runs.items()}
                                    for case, runs in self.verification.items()}
+            o = self.verification["optimised"]["open_loop"][0]
+            out["verified"] = {"model": "exact", "loop": "open", "tip_error_max_m": o.tip_error_max_m,
+                               "tip_error_rms_m": o.tip_error_rms_m, "residual_vibration_m": o.residual_vibration_m}
+        out["warnings"] = self.warnings(out) if sol.converged else []
+        return out
+
+    def warnings(self, summary: dict) -> list[str]:
+        """What the user must know about the figures: the verified tip error against the
+        tolerance and the prediction; without a verification, how far the links bend."""
+        verified = summary.get("verified")
+        if verified is None:
+            return [f"link {i + 1} bends by {r:.1%} of its length, not verified in the exact model: beyond "
+                    f"{DEFLECTION_LIMIT:.0%} the reduced model may be far off (run without --no-verify)"
+                    for i, r in enumerate(summary["max_link_deflection_ratio"]) if r > DEFLECTION_LIMIT]
+        out, e, p = [], verified["tip_error_max_m"], summary["tip_error_max_m"]
+        if self.tolerance_m is not None and e > self.tolerance_m:
+            out.append(f"the torques hold the tip to {e * 1e6:.3g} um in the exact model (open loop), beyond the "
+                       f"{self.tolerance_m * 1e6:.3g} um tolerance")
+        if e > 2 * p:
+            out.append(f"the exact model's tip error ({e * 1e6:.3g} um) is more than twice the reduced model's "
+                       f"prediction ({p * 1e6:.3g} um)")
         return out
 
     def deflection_ratios(self) -> list[float]:
@@ -119,7 +146,7 @@ class SolveResult:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """trajectory.csv: t, q1..qN, dq1..dqN, ddq1..ddqN, e1..eM, tau1..tauN, tip_x, tip_y,
-        tipd_x, tipd_y."""
+        tipd_x, tipd_y (the desired tip), and tool_angle, tool_angled with a tool angle."""
         H, N = self.histories, self.ocp.n_joints
         M = H["q"].shape[1] - N
         head = (["t"] + [f"q{i + 1}" for i in range(N)] + [f"dq{i + 1}" for i in range(N)]
@@ -127,6 +154,9 @@ class SolveResult:
                 + [f"tau{i + 1}" for i in range(N)] + ["tip_x", "tip_y", "tipd_x", "tipd_y"])
         data = np.column_stack([H["t"], H["q"][:, :N], H["qd"][:, :N], H["qdd"][:, :N], H["q"][:, N:],
                                 H["tau"], H["tip"], H["desired"]])
+        if "tool_angle" in H:           # an oriented task: the tool angle and its desired value [rad]
+            head += ["tool_angle", "tool_angled"]
+            data = np.column_stack([data, H["tool_angle"], H["desired_tool_angle"]])
         return head, data
 
 
@@ -183,18 +213,42 @@ def make_solver(ocp: ArmOCP, method: str, options):
     raise ValueError(f"method must be one of {METHODS}, got {method!r}")
 
 
-def run_solver(solver, method: str, options) -> OCPSolution:
+def run_solver(solver, method: str, options, previous: OCPSolution | None = None) -> OCPSolution:
+    """Solve, warm from the ``previous`` solution of the same problem (or of one whose target
+    differs a little: the refinement) when given."""
     if method == "direct":
-        return solver.solve(tol=options.tol, max_iter=options.max_iter)
-    return solver.solve(tol=options.tol, max_iter=options.max_iter, continuation=options.continuation)
+        guess = None if previous is None else previous.info.get("z")
+        return solver.solve(guess=guess, tol=options.tol, max_iter=options.max_iter)
+    return solver.solve(guess=previous, tol=options.tol, max_iter=options.max_iter,
+                        continuation=options.continuation if previous is None else False)
 
 
-def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, progress=None) -> SolveResult:
+@dataclass
+class _Outcome:
+    """One solve: the problem it solved (its path may be a corrected target), the solution and
+    its histories on the output grid."""
+    ocp: ArmOCP
+    solution: OCPSolution
+    histories: dict
+
+
+def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, refine: bool | None = None,
+          progress=None) -> SolveResult:
     """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method;
-    ``progress(message)`` is told what each stage is doing. The verification runs only on a
-    converged solution; if a simulation fails, ``result.verification_error`` says why."""
+    ``progress(message)`` is told what each stage is doing.
+
+    ``verify``: run the torques in the geometrically exact model (exact.py), open loop and with
+    a joint PD loop, with the rigid-model torques alongside; only on a converged solution, and
+    ``result.verification_error`` says why when a simulation fails. ``refine`` (default: on
+    when the weights come from [ocp.tolerances], which give the tolerance to meet; needs
+    ``verify``): correct the torques until they hold in the exact model (refine.py)."""
+    from .refine import refine as iterate
     method = method or cfg.ocp.method
     options = getattr(cfg.ocp, method)
+    tolerance = cfg.ocp.tolerances.position if cfg.ocp.tolerances is not None else None
+    refine = (tolerance is not None) if refine is None else refine
+    if refine and tolerance is None:
+        raise RefineError("refinement needs [ocp.tolerances] (its position tolerance is the target)")
     say = progress or (lambda message: None)
     mv = cfg.move
     t = mv.output_grid()
@@ -207,31 +261,95 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
     say(f"{method}: building the solver (a C build takes a few seconds the first time)")
     try:
         solver = make_solver(ocp, method, options)
-        say(f"{method}: solving")
-        sol = run_solver(solver, method, options)
     except (ArithmeticError, np.linalg.LinAlgError) as exc:     # numbers beyond double precision
         raise SolverError(f"{method}: numerical failure ({type(exc).__name__}: {exc})") from None
-    sol.build_time_s += t_problem
-    x, u = interpolate(ocp, sol, t)
-    with np.errstate(all="ignore"):     # a non-finite solution is reported as such below
-        H = ocp.evaluate(t, x, u, p)
-    H.update(n_joints=model.n_joints, t0=mv.t0, tf=mv.t0 + mv.duration)
+
+    def solve_with(path, previous: _Outcome | None) -> _Outcome:
+        nonlocal solver
+        problem = ocp if path is ocp.path else ocp.with_path(path)
+        if problem is not ocp:
+            if method == "direct":
+                solver.retarget(problem)
+            else:
+                solver = make_solver(problem, method, options)
+        say(f"{method}: solving" + ("" if previous is None else " (warm, corrected target)"))
+        try:
+            sol = run_solver(solver, method, options, None if previous is None else previous.solution)
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:
+            raise SolverError(f"{method}: numerical failure ({type(exc).__name__}: {exc})") from None
+        x, u = interpolate(problem, sol, t)
+        with np.errstate(all="ignore"):     # a non-finite solution is reported as such below
+            H = problem.evaluate(t, x, u, p if problem is ocp else None)
+        return _Outcome(problem, flag_non_finite(sol, non_finite(H)), H)
+
+    exact, timings = None, {"problem": t_problem}
+    if verify:
+        t0 = time.perf_counter()
+        say("building the geometrically exact model for the verification")
+        exact = exact_counterpart(model)
+        timings["exact_build"] = time.perf_counter() - t0
+    simulations = []
+
+    def verify_open_loop(outcome: _Outcome) -> np.ndarray:
+        say("verifying: the torques open loop in the exact model")
+        runs = verify_solution(cfg, model, exact, _with_path(outcome.histories, p, N), rigid=None, loops=("open_loop",))
+        simulations.append(runs)
+        res = runs["optimised"]["open_loop"][1]
+        return np.column_stack([np.interp(t, res.t, res.tip[:, j]) for j in range(2)])
+
     N = model.n_joints
+    kept = record = verification_error = None
+    if verify:
+        try:
+            kept, _, record = iterate(solve_with, verify_open_loop, ocp.path, t, mv.t0, mv.t0 + mv.duration,
+                                      tolerance if refine else None, progress=say)
+        except SimulationError as exc:      # the plain solution is reported, unverified
+            verification_error = str(exc)
+            kept = None
+    if kept is None:
+        kept = solve_with(ocp.path, None)
+    H = _with_path(kept.histories, p, N)
+    H.update(n_joints=N, t0=mv.t0, tf=mv.t0 + mv.duration)
+    sol = kept.solution
+    sol.build_time_s += t_problem
     q_r, qd_r, qdd_r = p[:, :N], p[:, N:2 * N], p[:, 2 * N:3 * N]
     rigid = {"t": t, "q": q_r, "qd": qd_r, "qdd": qdd_r, "tau": rigid_torques(model, q_r, qd_r, qdd_r)}
-    bad = non_finite(H)
-    result = SolveResult(ocp, flag_non_finite(sol, bad), H, rigid, timings={"problem": t_problem}, non_finite=bad)
-    sol = result.solution
-    if verify and sol.converged:
-        from .simulate import SimulationError
-        say("verifying: forward simulations of the optimised and the rigid-model torques")
+    result = SolveResult(ocp, sol, H, rigid, timings=timings, non_finite=non_finite(H), refinement=record,
+                         target=kept.ocp.path, verification_error=verification_error,
+                         tolerance_m=tolerance)
+    if record is not None and sol.converged:
         t0 = time.perf_counter()
+        say("verifying: the optimised and the rigid-model torques in the exact model, with a PD loop too")
         try:
-            result.verification = verify_solution(cfg, model, result)
+            runs = verify_solution(cfg, model, exact, H, rigid)
         except SimulationError as exc:
             result.verification_error = str(exc)
-        result.timings["verification"] = time.perf_counter() - t0
+        else:
+            runs["optimised"]["open_loop"] = simulations[record.best]["optimised"]["open_loop"]
+            result.verification = runs
+        timings["verification"] = time.perf_counter() - t0 + sum(s.verify_time_s for s in record.steps)
     return result
+
+
+def _with_path(histories: dict, p: np.ndarray, N: int) -> dict:
+    """The histories of a solve measured against the desired path (columns of the reference
+    ``p`` of the plain problem), not the corrected target the solve may have followed."""
+    H = dict(histories)
+    d = (p.shape[1] - 3 * N) // 2
+    H["desired"], H["desired_velocity"] = p[:, 3 * N:3 * N + 2], p[:, 3 * N + d:3 * N + d + 2]
+    if d == 3:
+        H["desired_tool_angle"] = p[:, 3 * N + 2]
+    return H
+
+
+def exact_counterpart(model: ArmModel):
+    """The geometrically exact model (exact.py) of the arm of ``model``: the same links, hubs,
+    tips, joints, gravity and damping ratio."""
+    from .exact import ExactArm
+    opt = model.options
+    if opt.rayleigh is not None:
+        raise RefineError("the exact model has no Rayleigh damping: give model.damping.modal_ratio to verify")
+    return ExactArm(model.links, gravity=opt.gravity, damping_ratio=opt.damping_ratio)
 
 
 def check_verification_grid(cfg, model: ArmModel, t: np.ndarray) -> None:
@@ -243,21 +361,26 @@ def check_verification_grid(cfg, model: ArmModel, t: np.ndarray) -> None:
                f"{t_settle:g} s after the {t[-1]:g} s horizon at {dt:.3g} s", values_per_sample(model))
 
 
-def verify_solution(cfg, model: ArmModel, result: SolveResult) -> dict:
-    """Forward simulations (Sec. 6 of the issue): the optimised torques and the rigid-model
-    torques, each open loop and with a joint PD loop around its own joint trajectory."""
+def verify_solution(cfg, model: ArmModel, exact, H: dict, rigid: dict | None,
+                    loops=("open_loop", "pd")) -> dict:
+    """Forward simulations in the exact model ``exact`` of the optimised torques (histories
+    ``H``) and, unless ``rigid`` is None, the rigid-model torques, each open loop and with a
+    joint PD loop around its own joint trajectory (``loops``), from the static equilibrium
+    (2.6) at their first joint angles."""
     from .verify import pd_gains, verify_feedforward
-    H, R, N = result.histories, result.rigid, model.n_joints
+    N = model.n_joints
     vc = cfg.ocp.verify
-    path = result.ocp.path
-    desired = lambda tt: path(tt)[:2]                                   # noqa: E731
-    t_end = result.ocp.t_end + vc.t_settle
+    path = cfg.move.path()
+    desired = lambda tt: tuple(v[:, :2] for v in path(tt)[:2])         # noqa: E731  (the tip, not the tool angle)
+    t_end = H["t"][-1] + vc.t_settle
     kw = {k: v for k, v in (("bandwidth_hz", vc.pd_bandwidth_hz), ("damping", vc.pd_damping)) if v is not None}
     gains = pd_gains(model, H["q"][0, :N], **kw)
-    common = dict(t_end=t_end, dt_out=float(H["t"][1] - H["t"][0]), gains=gains)
-    return {
-        "optimised": verify_feedforward(model, H["t"], H["tau"], H["q"][:, :N], H["qd"][:, :N], desired,
-                                        path.t0, path.tf, qe0=H["q"][0, N:], **common),
-        "non_optimised": verify_feedforward(model, R["t"], R["tau"], R["q"], R["qd"], desired,
-                                            path.t0, path.tf, **common),
-    }
+    common = dict(t_end=t_end, dt_out=float(H["t"][1] - H["t"][0]), gains=gains, loops=loops)
+    # the open-loop run of the optimised torques is the refinement's (solve())
+    opt_loops = loops if rigid is None else tuple(x for x in loops if x != "open_loop")
+    out = {"optimised": verify_feedforward(exact, H["t"], H["tau"], H["q"][:, :N], H["qd"][:, :N], desired,
+                                           path.t0, path.tf, **{**common, "loops": opt_loops})}
+    if rigid is not None:
+        out["non_optimised"] = verify_feedforward(exact, rigid["t"], rigid["tau"], rigid["q"], rigid["qd"], desired,
+                                                  path.t0, path.tf, **common)
+    return out

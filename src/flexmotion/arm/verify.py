@@ -76,31 +76,40 @@ def pd_gains(model: ArmModel, q_r, bandwidth_hz: float = 2.0, damping: float = 0
     return J * w**2, 2 * damping * J * w
 
 
-def verify_feedforward(model: ArmModel, t, tau, q_ref, qd_ref, desired, t0: float, tf: float, *,
+def verify_feedforward(model, t, tau, q_ref, qd_ref, desired, t0: float, tf: float, *,
                        t_end: float | None = None, dt_out: float | None = None, qe0=None, gains=None,
-                       integrator: str = "auto", rtol: float = 1e-8,
-                       atol: float = 1e-10) -> dict[str, tuple[TrackingFigures, SimResult]]:
+                       integrator: str = "auto", rtol: float = 1e-8, atol: float = 1e-10,
+                       loops=("open_loop", "pd")) -> dict[str, tuple[TrackingFigures, SimResult]]:
     """Simulate the feed-forward torques ``tau`` (n_t, N) [N·m] sampled at ``t`` (n_t,) [s]
     open loop ("open_loop") and with the joint PD loop around ``q_ref``, ``qd_ref`` (n_t, N)
-    [rad, rad/s] ("pd"), and measure each with ``tracking_figures``.
+    [rad, rad/s] ("pd"), as ``loops`` asks, and measure each with ``tracking_figures``.
 
-    Both start at (q_ref[0], ``qe0``) with the rates (qd_ref[0], 0); ``qe0`` [m] defaults to the
-    static equilibrium (Eq. (2.6)). ``desired(t)`` returns the desired tip position and velocity
-    (n, 2) [m, m/s] (further outputs, such as an acceleration, are ignored). ``t_end`` [s]
-    defaults to the later of t[-1] and tf + (tf − t0) (at least one move duration of rest),
-    ``dt_out`` [s] to the sample step t[1] − t[0]; ``gains`` (k_p, k_d) to ``pd_gains`` at
-    q_ref[0]; ``rtol``, ``atol`` are the integrator's tolerances (``simulate``)."""
+    ``model``: the reduced ArmModel (simulate.py) or the geometrically exact ExactArm
+    (exact.py). Both start at (q_ref[0], ``qe0``) with the rates (qd_ref[0], 0); ``qe0`` [m]
+    defaults to the model's static equilibrium (Eq. (2.6)). ``desired(t)`` returns the desired
+    tip position and velocity (n, 2) [m, m/s] (further outputs, such as an acceleration, are
+    ignored). ``t_end`` [s] defaults to the later of t[-1] and tf + (tf − t0) (at least one
+    move duration of rest), ``dt_out`` [s] to the sample step t[1] − t[0]; ``gains`` (k_p, k_d)
+    to ``pd_gains`` at q_ref[0] (a reduced model's); ``rtol``, ``atol`` are the integrator's
+    tolerances."""
     t = np.asarray(t, float)
     q_ref, qd_ref = np.asarray(q_ref, float), np.asarray(qd_ref, float)
     t_end = max(t[-1], tf + (tf - t0)) if t_end is None else t_end
     dt_out = float(t[1] - t[0]) if dt_out is None else dt_out
+    exact = not isinstance(model, ArmModel)
+    if gains is None and exact:
+        raise ValueError("verify_feedforward: give the PD gains with an exact model")
     kp, kd = pd_gains(model, q_ref[0]) if gains is None else gains
-    qd0 = np.concatenate([qd_ref[0], np.zeros(model.n_elastic)])
-    loops = {"open_loop": None, "pd": JointFeedback(t, q_ref, qd_ref, kp, kd)}
     out = {}
-    for name, feedback in loops.items():
-        res = simulate(model, t, tau, q_ref[0], t_end, dt_out, rtol=rtol, atol=atol, qe0=qe0, qd0=qd0,
-                       integrator=integrator, feedback=feedback)
+    for name in loops:
+        feedback = JointFeedback(t, q_ref, qd_ref, kp, kd) if name == "pd" else None
+        if exact:
+            res = model.simulate(t, tau, q_ref[0], t_end, dt_out, rtol=rtol, atol=atol, qd0_r=qd_ref[0], a0=qe0,
+                                 feedback=feedback)
+        else:
+            qd0 = np.concatenate([qd_ref[0], np.zeros(model.n_elastic)])
+            res = simulate(model, t, tau, q_ref[0], t_end, dt_out, rtol=rtol, atol=atol, qe0=qe0, qd0=qd0,
+                           integrator=integrator, feedback=feedback)
         pos, vel = desired(res.t)[:2]
         out[name] = (tracking_figures(res.t, res.tip, res.tip_velocity, pos, vel, t0, tf), res)
     return out

@@ -24,7 +24,7 @@ from .. import __version__
 RUN_FILE = "run.json"
 DEPENDENCIES = ("numpy", "scipy", "casadi", "pydantic", "click", "matplotlib")
 # ok: the results are what was asked for; the others say why they must not be taken as such
-STATUSES = ("ok", "unconverged", "non_finite", "verification_failed")
+STATUSES = ("ok", "unconverged", "non_finite", "verification_failed", "tolerance_not_met")
 
 
 def utc_now() -> str:

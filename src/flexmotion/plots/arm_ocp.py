@@ -19,7 +19,9 @@ BANNER = "UNCONVERGED — not a valid solution"
 _OPT = dict(color="C0", lw=1.5)
 _NON = dict(color="C3", lw=1.2, ls="--")
 _DES = dict(color="k", lw=0.9, ls=":")
+_PRED = dict(color="C2", lw=1.0, ls="-.")
 _LABEL_OPT, _LABEL_NON = "optimised", "non-optimised (rigid-model torques)"
+_LABEL_PRED = "optimised, predicted (reduced model)"
 
 # A curve is (x, y, label, style); a panel is (ylabel, [curves]).
 Curve = tuple[np.ndarray, np.ndarray, str, dict]
@@ -83,7 +85,7 @@ def _tip_cases(opt: dict, sims: dict | None) -> list[tuple]:
     if sims is None:
         return [(_LABEL_OPT, _OPT, opt["t"], opt["tip"], opt["tip_velocity"],
                  opt["desired"], opt["desired_velocity"])]
-    unknown = set(sims) - {"optimised", "non_optimised", "desired_fn"}
+    unknown = set(sims) - {"optimised", "non_optimised", "desired_fn", "label"}
     if unknown:
         raise ValueError(f"sims: unknown keys {sorted(unknown)}")
     desired_fn: Callable | None = sims.get("desired_fn")
@@ -98,9 +100,13 @@ def _tip_cases(opt: dict, sims: dict | None) -> list[tuple]:
         else:  # the desired path of the solution, which covers the whole horizon
             d_pos, d_vel = (np.column_stack([np.interp(t, opt["t"], a[:, j]) for j in range(2)])
                             for a in (opt["desired"], opt["desired_velocity"]))
+        label = f"{label}, {sims['label']}" if sims.get("label") else label
         cases.append((label, style, t, tip, vel, d_pos, d_vel))
     if not cases:
         raise ValueError("sims: give 'optimised' and/or 'non_optimised'")
+    # the prediction beside the simulations: predicted and verified side by side
+    cases.insert(0, (_LABEL_PRED, _PRED, opt["t"], opt["tip"], opt["tip_velocity"], opt["desired"],
+                     opt["desired_velocity"]))
     return cases
 
 
@@ -116,8 +122,10 @@ def solution_figures(opt: dict, rigid: dict, sims: dict | None = None, title: st
     ``rigid``: the non-optimised case on its own grid: "t" (m,), "q", "qd", "qdd", "tau" (m, N).
     ``sims`` (optional): open-loop forward simulations {"optimised": r, "non_optimised": r}
     (either or both), r with attributes t, tip, tip_velocity, and optionally "desired_fn":
-    t -> (pos (n, 2), vel (n, 2)); without it the desired path of ``opt`` is interpolated. The
-    tip figures (8–12) use the simulations when given, else the prediction ``opt["tip"]``.
+    t -> (pos (n, 2), vel (n, 2)); without it the desired path of ``opt`` is interpolated;
+    "label": what the simulations are (e.g. "exact model"), added to their legend entries. The
+    tip figures (8–12) use the simulations, with the prediction ``opt["tip"]`` beside them,
+    when given, else the prediction alone.
     Fig. 8 draws desired + k·(tip − desired), k from :func:`magnification`, stated in the legend.
     """
     N = opt.get("n_joints")
