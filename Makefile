@@ -25,6 +25,8 @@ demo: $(STAMP)
 	$(BIN)/flexmotion arm simulate examples/arm_paper.toml --torques out/arm_paper/torques.csv --out out/arm_paper
 	$(BIN)/flexmotion arm solve examples/arm_paper.toml --out out/arm_paper/solve
 	$(BIN)/flexmotion arm solve examples/arm_precise.toml --out out/arm_precise/solve
+	$(BIN)/flexmotion arm solve examples/arm_vertical.toml --out out/arm_vertical/solve
+	$(BIN)/flexmotion arm solve examples/arm_three_link.toml --out out/arm_three_link/solve
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(TEST_WORKERS) -p no:randomly
