@@ -6,12 +6,22 @@ piecewise-linear function of time held after their last sample. An optional join
 (``JointFeedback``) adds τ_fb = k_p∘(q_ref − q_r) + k_d∘(q̇_ref − q̇_r) around a reference
 interpolated by cubic Hermite polynomials, inside the CasADi expression so that CVODES keeps
 the exact Jacobian of the closed loop.
+
+``jit=True``: the model's right-hand side (x, τ) → ẋ, and for BDF its exact Jacobian, generated
+to C and compiled with :data:`COMPILE_FLAGS` into a shared library cached under
+:func:`flexmotion.arm.codegen.cache_dir` by a hash of the source (:func:`compiled_rhs`): built
+once per model content, loaded by later calls and processes, nothing written to the working
+directory. CVODES calls it through ``ca.external`` inside an MX expression that keeps τ(t) and
+the PD loop symbolic. Without a C compiler, or when the build fails, the interpreted path with a
+RuntimeWarning.
 """
 
 from __future__ import annotations
 
 import re
 import time
+import warnings
+import weakref
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -118,7 +128,11 @@ class JointFeedback:
         return ca.DM(self.kp) * (q_ref - q_r) + ca.DM(self.kd) * (qd_ref - qd_r)
 
 
-STIFF_HZ = 100.0  # "auto": Adams below this highest linearised frequency, BDF above
+# "auto": Adams below this highest linearised frequency, BDF above. Measured on the examples'
+# default bases (highest frequencies 137-162 Hz), rigid torques open loop: Adams 0.63/1.21/3.0 s,
+# BDF 2.5/3.6/13.0 s for arm_precise/arm_vertical/arm_three_link; the joint PD loop of
+# verify.pd_gains lifts the highest frequency to ~10 kHz, where BDF is needed.
+STIFF_HZ = 2000.0
 
 
 def highest_frequency_hz(model: ArmModel, x0: np.ndarray, feedback: JointFeedback | None = None) -> float:
@@ -147,6 +161,58 @@ def values_per_sample(model: ArmModel) -> int:
     return 4 * model.n + 8
 
 
+# C flags of the compiled right-hand side: those measured best for the exact arm
+# (exact.COMPILE_FLAGS): -O2/-O3 are no faster than -O1 and slower to build; -fno-math-errno
+# lets sqrt inline (IEEE sqrt either way: the same numbers). No -ffast-math: the numbers would
+# change. Measured (2 loaded cores, rigid torques, default tolerances; results bitwise equal to
+# the interpreted ones): arm_precise Adams 0.50-0.74 s interpreted, 0.14-0.23 s compiled (first
+# build 0.9 s, cached load 0.03 s), BDF 2.4-3.0 s / 0.5-0.7 s (build 15 s: the exact Jacobian is
+# 12x the right-hand side; load 0.27 s); arm_three_link Adams 2.2-2.7 s / 0.35-0.47 s (build
+# 3.5 s, load 0.06 s), BDF 10.0 s / 4.4 s (build ~180 s, load 1.2 s).
+COMPILE_FLAGS = ("-O1", "-fno-math-errno")
+_COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # model -> {key: (native, info) | error}
+
+
+def compiled_rhs(model: ArmModel, jacobian: bool) -> tuple[ca.Function, dict]:
+    """``model.rhs`` (x, τ) → ẋ compiled to C as a CasADi external Function ("arm_rhs"), with
+    its exact Jacobian ("jac_arm_rhs", which CasADi takes for the Jacobian: BDF's Newton
+    iteration) if ``jacobian``, and {"cache_hit", "build_s", "load_s", "library"}. The shared
+    library is named by a hash of its source and flags (:func:`codegen.compiled_library`), so
+    it is built once per model content and reused by later processes; in a process it is
+    loaded once per model. Raises RuntimeError without a C compiler or when the build or the
+    load fails (remembered for the model)."""
+    from . import codegen
+    per_model = _COMPILED.setdefault(model, {})
+    key = (bool(jacobian), str(codegen.cache_dir()), codegen.compiler())
+    if key not in per_model:
+        t0 = time.perf_counter()
+        x, tau = ca.SX.sym("x", 2 * model.n), ca.SX.sym("tau", model.n_joints)
+        xdot = model.rhs(x, tau)
+        fns = [ca.Function("arm_rhs", [x, tau], [xdot], ["x", "tau"], ["xdot"])]
+        if jacobian:    # CasADi's naming for an external Jacobian: inputs, nominal output; a block per input
+            out = ca.SX.sym("out", xdot.sparsity())
+            fns.append(ca.Function("jac_arm_rhs", [x, tau, out], [ca.jacobian(xdot, x), ca.jacobian(xdot, tau)],
+                                   ["x", "tau", "out_xdot"], ["jac_xdot_x", "jac_xdot_tau"]))
+        try:
+            path, reused, build_s = codegen.compiled_library(fns, "arm_rhs_jac" if jacobian else "arm_rhs",
+                                                             COMPILE_FLAGS)
+            # without the Jacobian (Adams, functional iteration: never evaluated) CasADi still
+            # builds one when it sets up CVODES: finite differences, declared and left unused
+            native = ca.external("arm_rhs", str(path), {} if jacobian else {"enable_fd": True})
+        except RuntimeError as exc:
+            per_model[key] = exc
+        else:
+            per_model[key] = (native, {"cache_hit": reused, "build_s": build_s, "library": str(path),
+                                       "load_s": time.perf_counter() - t0 - build_s})
+    got = per_model[key]
+    if isinstance(got, Exception):
+        raise RuntimeError(str(got))
+    native, info = got
+    out = dict(info)
+    info.update(cache_hit=True, build_s=0.0, load_s=0.0)    # every later use in this process reuses the loaded library
+    return native, out
+
+
 def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
              rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None,
              integrator: str = "auto", jit: bool = False,
@@ -157,10 +223,15 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     ``integrator``: "bdf" (CVODES variable-order BDF with Newton iterations and the exact
     Jacobian: for stiff models, many or stiff modes), "adams" (CVODES Adams–Moulton with
     functional iteration: several times faster on a non-stiff model such as the paper's 2 + 1
-    modes) or "auto" (Adams when the highest linearised frequency is below 100 Hz).
-    ``jit``: compile the equations to C with the system compiler first (a few seconds of build,
-    then about 4x faster integration; worth it for long or repeated runs).
-    ``feedback``: a joint PD loop around a reference trajectory, added to the torques."""
+    modes) or "auto" (Adams when the highest linearised frequency is below STIFF_HZ, 2 kHz).
+    ``jit``: the right-hand side (and for BDF its Jacobian) compiled to C by
+    :func:`compiled_rhs`, cached on disk by content: built once per model (seconds), loaded in
+    a fraction of a second after; falls back to the interpreted path with a RuntimeWarning
+    when there is no C compiler or the build fails.
+    ``feedback``: a joint PD loop around a reference trajectory, added to the torques.
+    ``stats``: the CVODES counters plus ``integrator``, ``jit``, ``compiled`` (the compiled
+    right-hand side ran), ``cache_hit`` (it was built before: in this process or on disk),
+    ``build_s`` (setting up, compiling included)."""
     N, n = model.n_joints, model.n
     # the output grid must fit in memory (io/limits.py): the command's --t-end over --dt-out
     check_grid("--t-end, --dt-out", t_end / dt_out, f"{dt_out:g} s over a {t_end:g} s simulation",
@@ -171,10 +242,6 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     grid = np.arange(0.0, t_end, dt_out)
     grid = np.append(grid[grid < t_end - 1e-9 * dt_out], t_end)
     tau = torque_function(t_samples, tau_samples)
-    x = ca.SX.sym("x", 2 * n)
-    t = ca.SX.sym("t")
-    u = tau(t) if feedback is None else tau(t) + feedback.torque(t, x[:N], x[n:n + N])
-    dae = {"x": x, "t": t, "ode": model.rhs(x, u)}
     # A bounded step: from rest the error estimate is zero and CVODES would otherwise step
     # straight over a torque pulse (or a reference step) that starts later.
     steps = [np.diff(np.asarray(ts, float)) for ts in (t_samples, [] if feedback is None else feedback.t)]
@@ -187,9 +254,22 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
         opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
     elif integrator != "bdf":
         raise ValueError(f"integrator must be 'auto', 'bdf' or 'adams', got {integrator!r}")
-    if jit:
-        opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"]})
     t_build = time.perf_counter()
+    native, info = None, {}
+    if jit:
+        try:
+            native, info = compiled_rhs(model, jacobian=integrator == "bdf")
+        except RuntimeError as exc:
+            warnings.warn(f"simulate: no compiled right-hand side ({exc}); integrating the interpreted "
+                          "equations", RuntimeWarning, stacklevel=2)
+    if native is not None:    # MX around the compiled call: τ(t) and the PD loop stay symbolic
+        x, t = ca.MX.sym("x", 2 * n), ca.MX.sym("t")
+        rhs = native
+    else:
+        x, t = ca.SX.sym("x", 2 * n), ca.SX.sym("t")
+        rhs = model.rhs
+    u = tau(t) if feedback is None else tau(t) + feedback.torque(t, x[:N], x[n:n + N])
+    dae = {"x": x, "t": t, "ode": rhs(x, u)}
     F = ca.integrator("arm", "cvodes", dae, 0.0, grid[1:].tolist(), opts)
     build_s = time.perf_counter() - t_build
     t0 = time.perf_counter()
@@ -209,5 +289,7 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     stats = {k: v for k, v in F.stats().items() if isinstance(v, (int, float, bool))}
     stats["integrator"] = integrator
     stats["build_s"] = build_s
-    stats["jit"] = jit
+    stats["jit"] = bool(jit)
+    stats["compiled"] = native is not None
+    stats["cache_hit"] = bool(info.get("cache_hit", False))
     return SimResult(grid, q, qd, tips, N, wall, stats, tip_velocity=tip_vel)
