@@ -206,3 +206,15 @@ def test_no_refine_reports_the_verified_figure_without_correcting(tmp_path, caps
     s = strict_json((tmp_path / "o" / "summary.json").read_text())
     assert s["refinement"]["iterations"] == 0 and s["refinement"]["stopped"] == "measured only"
     assert s["verified"]["model"] == "exact" and s["verified"]["tip_error_max_m"] > 0
+
+
+@pytest.mark.slow
+def test_refinement_holds_a_fast_move_that_bends_link_1_by_a_tenth(tmp_path, capsys):
+    """The paper move in 0.6 s: link 1 bends by about 12 % of its length, where the reduced
+    model's tip is ~0.1 mm from the exact one; the refined torques meet the 20 µm tolerance."""
+    config = edit_toml(EXAMPLES / "arm_precise.toml", tmp_path, set={"move.duration": "0.6"})
+    rc, out, err = run(["arm", "solve", config, "--out", tmp_path / "o", "--no-figures", "--quiet"], capsys)
+    assert rc == 0, err
+    s = strict_json((tmp_path / "o" / "summary.json").read_text())
+    assert max(s["max_link_deflection_ratio"]) > 0.10
+    assert s["refinement"]["history"][0]["verified_tip_error_max_m"] > 20e-6 >= s["verified"]["tip_error_max_m"]
