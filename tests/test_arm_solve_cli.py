@@ -62,7 +62,7 @@ def test_solve_writes_the_trajectory_summary_and_figures(solved):
     summary = strict_json((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary) and summary["method"] == "direct" and summary["converged"] is True
     v = summary["verification"]
-    assert set(v) == {"optimised", "non_optimised"} and set(v["optimised"]) == {"open_loop", "pd"}
+    assert set(v) == {"optimised", "non_optimised"} and set(v["optimised"]) == {"open_loop"}   # PD: opt-in
     # the paper's loose weights leave a 21 mm tracking error; the exact model under the written
     # torques retraces the predicted tip to the reduced model's own error (tens of um on this
     # arm, benchmarks/validation/README.md): 1 % of the tracking error, a margin of ~5
@@ -75,13 +75,15 @@ def test_solve_writes_the_trajectory_summary_and_figures(solved):
 def test_precise_weights_beat_the_rigid_torques_twentyfold(tmp_path, capsys):
     """Eq. (3.8) weights from a 20 µm tolerance: the simulated tip error during the move is
     at most 1/20 of the rigid-model torques' (the model's own check; Exudyn in benchmarks/)."""
-    cfg = config(tmp_path, example=PRECISE, set={"move.duration": "1.0"})   # the example's move
+    cfg = config(tmp_path, example=PRECISE, set={"move.duration": "1.0"},   # the example's move
+                 append="[ocp.verify]\npd_loop = true\n")
     rc, out, err = run(["arm", "solve", cfg, "--out", tmp_path / "o", "--no-figures"], capsys)
     assert rc == 0, err
     assert "solving" in err and "verifying" in err                       # progress, without --quiet
     v = strict_json((tmp_path / "o" / "summary.json").read_text())["verification"]
     opt, rigid = v["optimised"]["open_loop"], v["non_optimised"]["open_loop"]
     assert opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
+    assert set(v["optimised"]) == set(v["non_optimised"]) == {"open_loop", "pd"}          # asked for
 
 
 @pytest.mark.slow

@@ -58,9 +58,10 @@ class ArmCase:
 
 
 def paper_links():
-    """Kim & Lee's Table 1 links as in examples/arm_precise.toml (10 elements, 2 + 2 modes)."""
+    """Kim & Lee's Table 1 links as in examples/arm_precise.toml, 10 elements, with 2 + 2 modes
+    (the example's own basis is the static shapes alone: the reduced-model variants set theirs)."""
     from flexmotion.io.arm_config import load_arm_config
-    return load_arm_config(PRECISE).link_specs()
+    return [dataclasses.replace(s, n_modes=2) for s in load_arm_config(PRECISE).link_specs()]
 
 
 def third_link():

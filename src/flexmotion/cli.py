@@ -465,8 +465,10 @@ def solve(file, method, out_dir, no_verify, no_refine, no_figures, quiet):
     refinement = summary.get("refinement")
     if refinement and refinement["iterations"]:
         steps = ", ".join(f"{s['verified_tip_error_max_m'] * 1e6:.3g}" for s in refinement["history"])
+        kept = refinement["history"][refinement["kept"]]
         click.echo(f"refinement: {refinement['iterations']} corrections, exact-model tip error {steps} um "
-                   f"({refinement['stopped']}; kept iteration {refinement['kept']})")
+                   f"({refinement['stopped']}; kept iteration {refinement['kept']}, whose target is shifted by up "
+                   f"to {kept['target_shift_max_m'] * 1e6:.3g} um from the path to cancel the reduced model's error)")
     click.echo(f"wrote {out / 'trajectory.csv'}, summary.json" + ("" if no_figures else " and the figures"))
     if res.verification_error is not None:
         raise SolverError(f"verification: the forward simulation failed ({res.verification_error}); "

@@ -319,9 +319,11 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
                          tolerance_m=tolerance)
     if record is not None and sol.converged:
         t0 = time.perf_counter()
-        say("verifying: the optimised and the rigid-model torques in the exact model, with a PD loop too")
+        say("verifying: the rigid-model torques in the exact model" +
+            (", and both with a joint PD loop" if cfg.ocp.verify.pd_loop else ""))
         try:
-            runs = verify_solution(cfg, model, exact, H, rigid)
+            runs = verify_solution(cfg, model, exact, H, rigid,
+                                   loops=("open_loop", "pd") if cfg.ocp.verify.pd_loop else ("open_loop",))
         except SimulationError as exc:
             result.verification_error = str(exc)
         else:

@@ -233,6 +233,9 @@ class VerifyConfig(Strict):
     pd_damping: float | None = quantity("joint PD loop damping ratio (default 0.7)", "", 0.0, 100.0, None,
                                         lo_open=True)
     t_settle: float = quantity("simulate this long after the horizon", "s", 0.0, 1e3, 0.5)
+    pd_loop: bool = Field(False, description="also simulate the torques with a joint PD loop around their joint "
+                                             "trajectory (in the exact model it holds the reduced model's joint "
+                                             "angles, which differ from the exact ones by ~5e-5 rad)")
 
 
 class OCPConfig(Strict):
