@@ -237,8 +237,9 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
     """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method;
     ``progress(message)`` is told what each stage is doing.
 
-    ``verify``: run the torques in the geometrically exact model (exact.py), open loop and with
-    a joint PD loop, with the rigid-model torques alongside; only on a converged solution, and
+    ``verify``: run the torques in the geometrically exact model (exact.py), open loop (and with
+    a joint PD loop when [ocp.verify] pd_loop), with the rigid-model torques alongside; only on
+    a converged solution, and
     ``result.verification_error`` says why when a simulation fails. ``refine`` (default: on
     when the weights come from [ocp.tolerances], which give the tolerance to meet; needs
     ``verify``): correct the torques until they hold in the exact model (refine.py)."""
