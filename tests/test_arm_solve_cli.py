@@ -155,6 +155,8 @@ BAD = [
     (dict(remove=["move.elbow_guess"], append="[[links]]\nlength = 0.3\narea = 1e-4\nsecond_moment = 1e-10\n"
           "density = 7800.0\nmodulus = 2.1e11\nmodes = 1\n"), "move.redundancy", "not unique"),
     (dict(remove=["ocp"]), "ocp", "required"),
+    (dict(remove=["model.damping.modal_ratio"], add={"model.damping": "rayleigh = [0.0, 1e-5]"}),
+     "model.damping.rayleigh", "no Rayleigh damping"),          # the exact model's verification
 ]
 
 

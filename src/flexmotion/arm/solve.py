@@ -253,8 +253,12 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
     say = progress or (lambda message: None)
     mv = cfg.move
     t = mv.output_grid()
+    exact, timings = None, {}
     if verify:
-        check_verification_grid(cfg, model, t)      # before any work
+        check_verification_grid(cfg, model, t)      # before any work, as is the exact model's input check
+        t0 = time.perf_counter()
+        exact = exact_counterpart(model)
+        timings["exact_build"] = time.perf_counter() - t0
     t_start = time.perf_counter()
     ocp = build_problem(cfg, model)
     p = ocp.reference(t)            # the rigid IK on the output grid: an unreachable path fails here
@@ -283,12 +287,7 @@ def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, 
             H = problem.evaluate(t, x, u, p if problem is ocp else None)
         return _Outcome(problem, flag_non_finite(sol, non_finite(H)), H)
 
-    exact, timings = None, {"problem": t_problem}
-    if verify:
-        t0 = time.perf_counter()
-        say("building the geometrically exact model for the verification")
-        exact = exact_counterpart(model)
-        timings["exact_build"] = time.perf_counter() - t0
+    timings["problem"] = t_problem
     simulations = []
 
     def verify_open_loop(outcome: _Outcome) -> np.ndarray:
@@ -351,7 +350,8 @@ def exact_counterpart(model: ArmModel):
     from .exact import ExactArm
     opt = model.options
     if opt.rayleigh is not None:
-        raise RefineError("the exact model has no Rayleigh damping: give model.damping.modal_ratio to verify")
+        raise RefineError("model.damping.rayleigh: the geometrically exact model (the verification) has no Rayleigh "
+                          "damping; give model.damping.modal_ratio, or run arm solve with --no-verify")
     return ExactArm(model.links, gravity=opt.gravity, damping_ratio=opt.damping_ratio)
 
 
