@@ -76,28 +76,57 @@ def rigid_ik(model, target, q_guess, tol: float = 1e-12, max_iter: int = 50) -> 
     raise ReachError(f"target {target.tolist()} out of reach (residual {np.linalg.norm(r):.3g} m)")
 
 
-def rigid_joint_trajectory(model, t, x, xd, xdd, q_guess):
+BRANCH_POINTS = 64     # rigid_joint_trajectory: points solved one after the other to follow the branch
+
+
+def rigid_joint_trajectory(model, t, x, xd, xdd, q_guess, tol: float = 1e-12, max_iter: int = 50):
     """q_r*, q̇_r*, q̈_r* of Eq. (3.1): the joint motion of the rigid arm that follows the task
-    path x(t) (n_t, 2) [m], or (n_t, 3) with the tool angle [rad], when the task determines it:
-    as many task coordinates as joints (for a redundant arm see :class:`MinimumNorm`)."""
+    path x(t) (n_t, 2) [m], or (n_t, 3) with the tool angle [rad], at the increasing times ``t``
+    [s], when the task determines it: as many task coordinates as joints (for a redundant arm
+    see :class:`MinimumNorm`). Each point solves y(q_r) = x to ``tol`` by Newton's method.
+
+    The IK branch is followed by continuation from ``q_guess`` over at most
+    :data:`BRANCH_POINTS` points spread over the path (:func:`rigid_ik`, one after the other);
+    every point then starts from that branch interpolated in time, and all are solved together
+    (one mapped CasADi call per iteration): pointwise continuation over thousands of samples
+    took 6 s of a 16 s ``arm solve``. q̇ = φ_r⁺ ẋ, q̈ = φ_r⁺ (ẍ − γ) (3.1)."""
     N = model.n_joints
-    x = np.asarray(x, float)
+    t, x = np.asarray(t, float), np.asarray(x, float)
     if x.shape[1] < N:
         raise ValueError(f"{N} joints and {x.shape[1]} task coordinates: the rigid IK (3.1) is not unique; "
                          "resolve the redundancy (MinimumNorm)")
-    _, jac, gam, _ = task_functions(model, oriented=x.shape[1] == 3)
-    zeros = np.zeros(model.n_elastic)
-    q = np.zeros((len(t), N))
-    qd = np.zeros_like(q)
-    qdd = np.zeros_like(q)
-    guess = np.asarray(q_guess, float)
-    for k in range(len(t)):
-        q[k] = guess = rigid_ik(model, x[k], guess)
-        full = np.concatenate([q[k], zeros])
-        Jp = np.linalg.pinv(jac(full).full())
-        qd[k] = Jp @ xd[k]
-        gamma = gam(full, np.concatenate([qd[k], zeros])).full().ravel()
-        qdd[k] = Jp @ (xdd[k] - gamma)
+    task, jac, gam, _ = task_functions(model, oriented=x.shape[1] == 3)
+    n, d = len(t), x.shape[1]
+    anchors = np.unique(np.linspace(0, n - 1, min(n, BRANCH_POINTS)).round().astype(int))
+    branch, guess = [], np.asarray(q_guess, float)
+    for k in anchors:
+        branch.append(guess := rigid_ik(model, x[k], guess, tol, max_iter))
+    branch = np.array(branch)
+    q = np.column_stack([np.interp(t, t[anchors], branch[:, j]) for j in range(N)]) if n > 1 else branch.copy()
+    full = np.zeros((n, model.n))
+    task_n, jac_n = task.map(n), jac.map(n)
+    for _ in range(max_iter + 1):
+        full[:, :N] = q
+        r = x - task_n(full.T).full().T
+        J = jac_n(full.T).full().reshape(d, n, N).transpose(1, 0, 2)         # (n, d, N)
+        sigma = np.linalg.svd(J, compute_uv=False).min(axis=1)
+        if np.any(sigma < 1e-9):
+            k = int(np.argmax(sigma < 1e-9))
+            raise ReachError(f"singular configuration at q = {np.round(q[k], 6).tolist()} on the way to "
+                             f"{x[k].tolist()}")
+        residual = np.linalg.norm(r, axis=1)
+        if residual.max() < tol:
+            break
+        q = q + np.einsum("nij,nj->ni", np.linalg.pinv(J), r)
+    else:
+        k = int(np.argmax(residual))
+        raise ReachError(f"target {x[k].tolist()} out of reach (residual {residual[k]:.3g} m)")
+    Jp = np.linalg.pinv(J)
+    qd = np.einsum("nij,nj->ni", Jp, np.asarray(xd, float))
+    vel = np.zeros((n, model.n))
+    vel[:, :N] = qd
+    gamma = gam.map(n)(full.T, vel.T).full().T
+    qdd = np.einsum("nij,nj->ni", Jp, np.asarray(xdd, float) - gamma)
     return q, qd, qdd
 
 
