@@ -172,6 +172,9 @@ def test_refinement_holds_the_hanging_arm_to_its_tolerance(tmp_path, capsys):
         "verified_tip_error_max_m"]
     again = _resimulate_written_torques(tmp_path, capsys, config, tmp_path / "o")
     assert again == pytest.approx(s["verified"]["tip_error_max_m"], rel=1e-2)
+    # after the move the held torques let the undamped exact arm swing off the end point: said so
+    after = s["verified"]["residual_vibration_m"]
+    assert (after > 20e-6) == any(w.startswith("after the move") for w in s["warnings"])
 
 
 @pytest.mark.slow

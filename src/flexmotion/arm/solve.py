@@ -132,6 +132,11 @@ class SolveResult:
         if e > 2 * p:
             out.append(f"the exact model's tip error ({e * 1e6:.3g} um) is more than twice the reduced model's "
                        f"prediction ({p * 1e6:.3g} um)")
+        after = verified["residual_vibration_m"]
+        if self.tolerance_m is not None and after > self.tolerance_m:
+            out.append(f"after the move the exact model's tip leaves the end point by up to {after * 1e6:.3g} um, "
+                       "open loop, to the end of the verification (the tolerance holds during the move; at rest "
+                       "hold the end pose with a servo)")
         return out
 
     def deflection_ratios(self) -> list[float]:
