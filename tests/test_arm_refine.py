@@ -90,7 +90,7 @@ def test_a_model_error_that_follows_the_correction_contracts_geometrically():
     error meets the tolerance, keeping the best, with the history's ratios g."""
     g = 0.3
     solve_with, verify = _stand_in(SMOOTH_ERROR, gain=g)
-    tolerance = 1e-6
+    tolerance = 2e-6        # g^k e₀ is not near it for any k (log ratio 4.4), so k is not decided by rounding
     _, _, record = refine(solve_with, verify, PATH, T, 0.5, 1.5, tolerance=tolerance)
     errors = np.array([s.verified_tip_error_max_m for s in record.steps])
     assert np.allclose(errors[1:] / errors[:-1], g, rtol=1e-9)
@@ -160,8 +160,7 @@ def _resimulate_written_torques(tmp_path, capsys, config, folder) -> float:
 def test_refinement_holds_the_hanging_arm_to_its_tolerance(tmp_path, capsys):
     """examples/arm_vertical.toml, gravity on: the plain solve misses the 20 µm tolerance in the
     exact model, the refined torques meet it, and the torques written to trajectory.csv do so
-    when simulated again in the exact model by another command (to the interpolation of the
-    written 1 ms samples: the same linear interpolation the verification used, so ≤ 1 %)."""
+    when simulated again in the exact model by another command."""
     config = EXAMPLES / "arm_vertical.toml"
     rc, out, err = run(["arm", "solve", config, "--out", tmp_path / "o", "--no-figures", "--quiet"], capsys)
     assert rc == 0, err
@@ -171,7 +170,11 @@ def test_refinement_holds_the_hanging_arm_to_its_tolerance(tmp_path, capsys):
     assert s["refinement"]["met"] and s["verified"]["tip_error_max_m"] == steps[s["refinement"]["kept"]][
         "verified_tip_error_max_m"]
     again = _resimulate_written_torques(tmp_path, capsys, config, tmp_path / "o")
-    assert again == pytest.approx(s["verified"]["tip_error_max_m"], rel=1e-2)
+    # the same model and torques, but q0 and the torques read back at 12 digits: open loop the
+    # rigid-body motion is only neutrally stable, and at rtol 1e-8 the step sequence that
+    # round-off picks moved a 6.2 µm open-loop error by up to 3 µm across CPUs
+    # (tests/test_arm_verify.py): 5 µm apart at most, and within the tolerance
+    assert again <= 20e-6 and abs(again - s["verified"]["tip_error_max_m"]) <= 5e-6
     # after the move the held torques let the undamped exact arm swing off the end point: said so
     after = s["verified"]["residual_vibration_m"]
     assert (after > 20e-6) == any(w.startswith("after the move") for w in s["warnings"])
