@@ -23,8 +23,7 @@ import numpy as np  # noqa: E402
 
 from . import __version__
 from .beam import BeamModelError
-from .gantry.design import SolverError
-from .io.errors import InputError
+from .errors import InputError, SolverError, Unconverged
 from .io.provenance import RunRecord, previous_run
 from .io.writers import OutputError, check_destination
 
@@ -394,9 +393,6 @@ def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit, mod
     click.echo(f"simulated {t_end:g} s in {res.wall_time_s:.3f} s ({t_end / max(res.wall_time_s, 1e-9):.1f}x real time); "
                f"wrote {out / 'sim.csv'} and sim.png")
 
-
-class Unconverged(Exception):
-    """The optimal-control solver did not converge (exit status 3); outputs are marked so."""
 
 
 @arm.command(short_help="Optimal joint trajectories and feed-forward torques.")

@@ -260,7 +260,7 @@ class ArmModel:
         InputError naming model.gravity when the links would bend beyond the model's validity
         (:data:`DEFLECTION_LIMIT`, by :meth:`static_deflection_ratios`), otherwise ``otherwise``
         or a SolverError. ``detail``: the solver's last state, for the message."""
-        from ..gantry.design import SolverError
+        from ..errors import SolverError
         from ..io.errors import InputError
         ratios = self.static_deflection_ratios(q_r)
         i = int(np.argmax(ratios))

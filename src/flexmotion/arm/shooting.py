@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from ..errors import FlexmotionError
 from .ocp import ArmOCP, OCPSolution, cost_of
 
 
@@ -144,7 +145,7 @@ MAX_LEGS = 200          # the dense Newton matrix is (2·nx·legs)²: 4800² for
 MAX_STEPS = 200_000     # RK4 steps over the horizon (each a reference point and a sensitivity step)
 
 
-class ShootingCostError(ValueError):
+class ShootingCostError(FlexmotionError, ValueError):
     """The problem's time scales would need more legs or steps than shooting can afford."""
 
 

@@ -27,11 +27,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..errors import FlexmotionError
 from ..io.limits import check_grid
 from .model import ArmModel
 
 
-class SimulationError(RuntimeError):
+class SimulationError(FlexmotionError, RuntimeError):
     """The integrator failed; the message says where and why."""
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..gantry.design import SolverError
+from ..errors import FlexmotionError, SolverError
 from ..io.limits import check_grid
 from .model import DEFLECTION_LIMIT, ArmModel
 from .simulate import SimulationError
@@ -26,7 +26,7 @@ MAX_DIRECT_STEP = 0.02      # s
 STEP_RESOLUTION = 2.0       # h·ω_max of the stiffest kept mode (with the path's breaks on nodes)
 
 
-class RefineError(ValueError):
+class RefineError(FlexmotionError, ValueError):
     """Refinement asked for where it cannot run (no tolerance to meet, no exact model)."""
 
 

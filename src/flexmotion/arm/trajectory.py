@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..errors import FlexmotionError
+
 
 def cycloidal(t, t0: float, duration: float):
     """Δ(t), Δ̇(t), Δ̈(t) of Eq. (4.4): Δ = τ/T − sin(2πτ/T)/(2π), τ = t − t0; 0 before, 1 after."""
@@ -29,7 +31,7 @@ def straight_line(t, start, end, t0: float, duration: float):
     return start + d[:, None] * delta, dd[:, None] * delta, ddd[:, None] * delta
 
 
-class ReachError(ValueError):
+class ReachError(FlexmotionError, ValueError):
     """A target is out of reach or the path passes through a singular configuration."""
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ..errors import FlexmotionError
 from . import elements
 from .section import Section
 
@@ -28,7 +29,7 @@ W, THETA, THETA_RIGHT = 0, 1, 2  # local DOF index at a node; THETA_RIGHT: right
 RIGID_SPRING = 1e10  # springs stiffer than this × the beam's own diagonal stiffness are held
 
 
-class BeamModelError(ValueError):
+class BeamModelError(FlexmotionError, ValueError):
     """The beam description cannot be solved (a mechanism, or no mass for modes)."""
 
 

@@ -25,6 +25,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from ..beam import BeamModel
 from ..beam.dynamic_stiffness import exact_frequencies
+from ..errors import SolverError
 from . import closed_form as cf
 from . import fe
 from .system import Gantry
@@ -176,8 +177,6 @@ def _t_to_beta(t: float) -> float:
     return math.inf if t >= 1.0 else t / (1.0 - t)
 
 
-class SolverError(RuntimeError):
-    """A bound search did not converge; the message gives the status and the residual."""
 
 
 Interval = tuple[float, float]

@@ -47,6 +47,7 @@ import numpy as np
 import scipy.linalg
 
 from ..beam import BeamModel
+from ..errors import FlexmotionError
 from ..beam import elements
 from . import closed_form as cf
 from . import fe
@@ -61,7 +62,7 @@ FEEDBACK_KINDS = ("scale", "motor", "dual")
 DEFAULT_ELEMENTS = 12
 
 
-class DynamicsError(RuntimeError):
+class DynamicsError(FlexmotionError, RuntimeError):
     """The simulation cannot be run as asked (an unstable loop, a self-locking carriage)."""
 
 

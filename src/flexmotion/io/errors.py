@@ -1,5 +1,6 @@
-"""The one error type the command line turns into a one-line message and exit status 2."""
+"""Bad user input: the error the command line turns into a one-line message and exit status 2
+(defined in :mod:`flexmotion.errors`, importable here too)."""
 
+from ..errors import InputError
 
-class InputError(ValueError):
-    """Bad user input: the message names the field and the problem, on one line."""
+__all__ = ["InputError"]

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import OutputError
+
 
 def to_jsonable(obj):
     """Plain JSON types; inf and nan become None (JSON has no such numbers)."""
@@ -62,9 +64,6 @@ def dumps(obj) -> str:
     return json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
 
 
-class OutputError(Exception):
-    """The destination of the results cannot be written; the message names the path and the
-    operating system's reason, on one line, and says what the destination holds now."""
 
 
 def _reason(exc: OSError) -> str:
