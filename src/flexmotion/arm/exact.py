@@ -106,6 +106,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from ..blas import single_threaded_blas
 from ..io.errors import InputError
 from ..io.limits import check_grid
 from .links import LinkSpec
@@ -668,6 +669,7 @@ class ExactArm:
         return float(np.max(np.abs(np.linalg.eigvals(A)))) / (2 * np.pi)
 
     # -- simulation ------------------------------------------------------------------------------
+    @single_threaded_blas
     def simulate(self, t_samples, tau_samples, q0_r, t_end, dt_out, *, rtol=1e-8, atol=1e-10,
                  qd0_r=None, a0=None, feedback: JointFeedback | None = None,
                  integrator: str = "auto", jit: bool = False, compiled: bool = True) -> SimResult:

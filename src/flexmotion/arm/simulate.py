@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..blas import single_threaded_blas
 from ..errors import FlexmotionError
 from ..io.limits import check_grid
 from .model import ArmModel
@@ -214,6 +215,7 @@ def compiled_rhs(model: ArmModel, jacobian: bool) -> tuple[ca.Function, dict]:
     return native, out
 
 
+@single_threaded_blas
 def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
              rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None,
              integrator: str = "auto", jit: bool = False,

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ..blas import single_threaded_blas
 from ..errors import FlexmotionError, SolverError
 from ..io.limits import check_grid
 from .model import DEFLECTION_LIMIT, ArmModel
@@ -237,6 +238,7 @@ class _Outcome:
     histories: dict
 
 
+@single_threaded_blas
 def solve(cfg, model: ArmModel, method: str | None = None, verify: bool = True, refine: bool | None = None,
           progress=None) -> SolveResult:
     """Everything ``flexmotion arm solve`` computes. ``method`` overrides [ocp].method;

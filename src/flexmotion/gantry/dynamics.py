@@ -47,6 +47,7 @@ import numpy as np
 import scipy.linalg
 
 from ..beam import BeamModel
+from ..blas import single_threaded_blas
 from ..errors import FlexmotionError
 from ..beam import elements
 from . import closed_form as cf
@@ -725,6 +726,7 @@ def check_friction_step(setup: DynamicSetup, prep: Preparation | None = None) ->
             f"for the sample time: friction_velocity must be >= {F * setup.servo.dt / d.carriage_mass:.3g} m/s")
 
 
+@single_threaded_blas
 def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) -> SimulationResult:
     """Simulate the move at stiffness ratio β from rest in the equilibrium the servos hold at
     the start (encoder offsets and loads included). Raises :class:`DynamicsError` when the

@@ -14,6 +14,7 @@ from ..beam.dynamic_stiffness import exact_frequencies
 from . import closed_form as cf
 from . import fe
 from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
+from ..blas import single_threaded_blas
 from .design import (Bound, ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements, SolverError,
                      _bound, _worst_over_travel, clamped_with_head, design_window, settling_bound)
 from .system import Gantry
@@ -168,6 +169,7 @@ def rotation_per_mismatch_max(g: Gantry, beta: float) -> float:
     return _worst_over_travel(fun, g, True, 201, True)[0]
 
 
+@single_threaded_blas
 def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n_modes: int = 3,
                fe_elements: int = fe.MODAL_ELEMENTS, progress=None, settling_time=None) -> DesignStudy:
     """Fig. 10 with every method, then the design evaluated at the chosen β.

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..blas import single_threaded_blas
 from .dynamics import DynamicSetup, DynamicsError, FrictionStepError, Preparation, SimulationResult, simulate
 
 SWEEP_COLUMNS = (
@@ -99,6 +100,7 @@ def unstable_row(beta: float) -> dict:
     return row
 
 
+@single_threaded_blas
 def beta_sweep(setup: DynamicSetup, betas, progress=None) -> SweepResult:
     """Simulate the setup's move at every β; ``progress(i, beta)`` is called after each. A β at
     which the loop is unstable (or a carriage self-locks) gets a row marked ``stable = 0`` and a
