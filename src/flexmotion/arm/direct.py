@@ -36,6 +36,7 @@ model and cached on disk (``codegen``).
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 
@@ -45,6 +46,10 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 
 from .ocp import ArmOCP, OCPSolution
+
+# Iterations are reported to the "flexmotion.arm.direct" logger at DEBUG level (never printed):
+# logging.getLogger("flexmotion.arm.direct").setLevel(logging.DEBUG) with a handler to see them.
+_log = logging.getLogger(__name__)
 
 
 def grid(t_start: float, t_end: float, step: float, breaks=()) -> np.ndarray:
@@ -148,7 +153,6 @@ class DirectSolver:
         self._wn, self._wm = np.sqrt(wn), np.sqrt(2 * self.h / 3)[:, None]
         self._hk = self.h[:, None]                                      # for (K, nx) arrays
         self._hkk = self.h[:, None, None]                               # for (K, nx, ·) arrays
-        self.verbose = False
         self.build_time_s = time.perf_counter() - t0
 
     def _sample_reference(self) -> None:
@@ -345,8 +349,8 @@ class DirectSolver:
                 ctnu = (KKT @ full)[self._kkt_place[:self.nz]]
                 # relative to the terms that cancel at a solution: rounding leaves eps·|Cᵀν|
                 dual = np.abs(grad + ctnu).max() / (1 + max(np.abs(grad).max(), np.abs(ctnu).max()))
-            if self.verbose:
-                print(f"  {iterations:3d} cost {cost:.12g} |c| {primal:.3e} dual {dual:.3e} step {step:.2e}")
+            _log.debug("direct: iteration %3d cost %.12g |c| %.3e dual %.3e step %.2e",
+                       iterations, cost, primal, dual, step)
             if primal <= c_tol and (dual <= tol or step <= 1e-10 * (1 + np.abs(z).max())):
                 status = "converged"       # stationary, or stalled at rounding level on a feasible point
                 break
@@ -384,8 +388,8 @@ class DirectSolver:
                 # than its rounding level: stationary as far as double precision can tell. A redundant arm (joints beyond the task, weighted by B alone) stalls here,
                 # with the KKT stationarity a few 1e-7 and the cost converged to 13 digits.
                 at_floor = primal <= c_tol and abs(grad @ dz) <= 1e-11 * max(1.0, cost)
-                if self.verbose:
-                    print(f"  line search failed: slope {slope:.3e}, cost slope {grad @ dz:.3e}, cost {cost:.6e}")
+                _log.debug("direct: line search failed: slope %.3e, cost slope %.3e, cost %.6e",
+                           slope, grad @ dz, cost)
                 status = "converged" if at_floor else "line search failed"
                 break
             z = z + alpha * dz

@@ -38,6 +38,7 @@ number of legs keeps one leg's growth exp(ρ·T/K), ρ = max |Re μ|, below ``ma
 
 from __future__ import annotations
 
+import logging
 import time
 
 import casadi as ca
@@ -46,6 +47,8 @@ import scipy.linalg
 
 from ..errors import FlexmotionError
 from .ocp import ArmOCP, OCPSolution, cost_of
+
+_log = logging.getLogger(__name__)
 
 
 # -- the necessary conditions ------------------------------------------------------------------
@@ -530,7 +533,9 @@ class ShootingSolver:
         if not auto and (not steps or steps[-1] != 1.0 or any(not 0 < a <= 1 for a in steps)
                          or any(b <= a for a, b in zip(steps, steps[1:]))):
             raise ValueError(f"continuation: increasing factors in (0, 1] ending with 1, got {steps}")
-        log = print if (self.verbose if verbose is None else verbose) else None
+        # iterations go to the "flexmotion.arm.shooting" logger (DEBUG), or at INFO when verbose
+        level = logging.INFO if (self.verbose if verbose is None else verbose) else logging.DEBUG
+        log = (lambda message: _log.log(level, message)) if _log.isEnabledFor(level) else None
         w0 = w = self._unknowns_from(guess)
         history, total, ratio, done = [], 0, 10.0, []          # done: converged (a, w), in order
         a = steps[0]
