@@ -126,3 +126,39 @@ def compiled_library(fns: list[ca.Function], stem: str, flags: tuple[str, ...] =
             raise RuntimeError(f"C build failed: {' '.join(run.stderr.strip().splitlines()[-1:])}")
         os.replace(partial, target)        # atomic: a concurrent run never loads a partial file
     return target, False, time.perf_counter() - t0
+
+
+# C flags of the simulations' compiled right-hand sides (exact.py, simulate.py), measured on the
+# paper's arm (µs per right-hand side inside CVODES, and build time): -O0 15 µs; -O1 8.6 µs,
+# 2.2 s; -O2, -O3 no faster and slower to build; -fno-math-errno lets sqrt inline (IEEE sqrt
+# either way: the same numbers) and takes -O1 to ~6 µs. No -ffast-math or -march: the results
+# would change or the cache would not travel between machines.
+SIMULATION_FLAGS = ("-O1", "-fno-math-errno")
+
+
+def loaded_external(store: dict, key, functions, stem: str, name: str,
+                    options: dict | None = None) -> tuple[ca.Function, dict]:
+    """The CasADi external Function ``name`` from the library of ``functions()`` (a callable
+    returning the ca.Functions, built only when needed) compiled by :func:`compiled_library`
+    with :data:`SIMULATION_FLAGS`, and {"cache_hit", "build_s", "load_s", "library"}. Loaded
+    once per ``key`` of ``store`` (the caller's in-process memo): later calls get the same
+    Function with cache_hit True and no build or load time. A failed build raises RuntimeError,
+    and is remembered in ``store`` so the process does not retry it."""
+    import time
+    if key not in store:
+        t0 = time.perf_counter()
+        try:
+            path, reused, build_s = compiled_library(functions(), stem, SIMULATION_FLAGS)
+            native = ca.external(name, str(path), options or {})
+        except RuntimeError as exc:
+            store[key] = exc
+        else:
+            store[key] = (native, {"cache_hit": reused, "build_s": build_s, "library": str(path),
+                                   "load_s": time.perf_counter() - t0 - build_s})
+    got = store[key]
+    if isinstance(got, Exception):
+        raise RuntimeError(str(got))
+    native, info = got
+    out = dict(info)
+    info.update(cache_hit=True, build_s=0.0, load_s=0.0)    # later uses reuse the loaded library
+    return native, out

@@ -356,12 +356,6 @@ def structure_equations(N: int, K: int, P: int) -> dict:
     }
 
 
-# C flags of the compiled right-hand side, measured on the paper's arm (7 shapes, 2 links;
-# build of the right-hand side and the Newton Jacobian, µs per right-hand side inside CVODES):
-# -O0 fastest build but 15 µs; -O1 8.6 µs; -O2, -O3 no faster than -O1 and slower to build;
-# -fno-math-errno lets sqrt inline (IEEE sqrt either way: the same numbers) and takes -O1 to
-# ~6 µs. No -ffast-math or -march: the results would change or the cache not travel.
-COMPILE_FLAGS = ("-O1", "-fno-math-errno")
 _COMPILED: dict = {}
 
 
@@ -374,24 +368,12 @@ def compiled_rhs(N: int, K: int, P: int) -> tuple[ca.Function, dict]:
     build fails (the failure is remembered for the process)."""
     from . import codegen
     key = (int(N), int(K), int(P), str(codegen.cache_dir()))
-    if key not in _COMPILED:
-        t0 = time.perf_counter()
+
+    def functions():
         eq = structure_equations(int(N), int(K), int(P))
-        try:
-            path, reused, build_s = codegen.compiled_library([eq["rhs"], eq["newton_jac"]], eq["name"], COMPILE_FLAGS)
-            native = ca.external(eq["rhs"].name(), str(path))
-        except RuntimeError as exc:
-            _COMPILED[key] = exc
-        else:
-            _COMPILED[key] = (native, {"cache_hit": reused, "build_s": build_s, "library": str(path),
-                                       "load_s": time.perf_counter() - t0 - build_s})
-    got = _COMPILED[key]
-    if isinstance(got, Exception):
-        raise RuntimeError(str(got))
-    native, info = got
-    out = dict(info)
-    info["cache_hit"] = True        # every later use in this process reuses the loaded library
-    return native, out
+        return [eq["rhs"], eq["newton_jac"]]
+    stem = f"exact_arm_{N}x{K}x{P}"          # structure_equations' name: its rhs is "<stem>_rhs"
+    return codegen.loaded_external(_COMPILED, key, functions, stem, f"{stem}_rhs")
 
 
 class ExactArm:

@@ -8,7 +8,7 @@ interpolated by cubic Hermite polynomials, inside the CasADi expression so that 
 the exact Jacobian of the closed loop.
 
 ``jit=True``: the model's right-hand side (x, τ) → ẋ, and for BDF its exact Jacobian, generated
-to C and compiled with :data:`COMPILE_FLAGS` into a shared library cached under
+to C and compiled with :data:`codegen.SIMULATION_FLAGS` into a shared library cached under
 :func:`flexmotion.arm.codegen.cache_dir` by a hash of the source (:func:`compiled_rhs`): built
 once per model content, loaded by later calls and processes, nothing written to the working
 directory. CVODES calls it through ``ca.external`` inside an MX expression that keeps τ(t) and
@@ -163,15 +163,11 @@ def values_per_sample(model: ArmModel) -> int:
     return 4 * model.n + 8
 
 
-# C flags of the compiled right-hand side: those measured best for the exact arm
-# (exact.COMPILE_FLAGS): -O2/-O3 are no faster than -O1 and slower to build; -fno-math-errno
-# lets sqrt inline (IEEE sqrt either way: the same numbers). No -ffast-math: the numbers would
-# change. Measured (2 loaded cores, rigid torques, default tolerances; results bitwise equal to
+# The compiled right-hand side (codegen.SIMULATION_FLAGS). Measured (2 loaded cores, rigid torques, default tolerances; results bitwise equal to
 # the interpreted ones): arm_precise Adams 0.50-0.74 s interpreted, 0.14-0.23 s compiled (first
 # build 0.9 s, cached load 0.03 s), BDF 2.4-3.0 s / 0.5-0.7 s (build 15 s: the exact Jacobian is
 # 12x the right-hand side; load 0.27 s); arm_three_link Adams 2.2-2.7 s / 0.35-0.47 s (build
 # 3.5 s, load 0.06 s), BDF 10.0 s / 4.4 s (build ~180 s, load 1.2 s).
-COMPILE_FLAGS = ("-O1", "-fno-math-errno")
 _COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # model -> {key: (native, info) | error}
 
 
@@ -184,10 +180,9 @@ def compiled_rhs(model: ArmModel, jacobian: bool) -> tuple[ca.Function, dict]:
     loaded once per model. Raises RuntimeError without a C compiler or when the build or the
     load fails (remembered for the model)."""
     from . import codegen
-    per_model = _COMPILED.setdefault(model, {})
     key = (bool(jacobian), str(codegen.cache_dir()), codegen.compiler())
-    if key not in per_model:
-        t0 = time.perf_counter()
+
+    def functions():
         x, tau = ca.SX.sym("x", 2 * model.n), ca.SX.sym("tau", model.n_joints)
         xdot = model.rhs(x, tau)
         fns = [ca.Function("arm_rhs", [x, tau], [xdot], ["x", "tau"], ["xdot"])]
@@ -195,24 +190,12 @@ def compiled_rhs(model: ArmModel, jacobian: bool) -> tuple[ca.Function, dict]:
             out = ca.SX.sym("out", xdot.sparsity())
             fns.append(ca.Function("jac_arm_rhs", [x, tau, out], [ca.jacobian(xdot, x), ca.jacobian(xdot, tau)],
                                    ["x", "tau", "out_xdot"], ["jac_xdot_x", "jac_xdot_tau"]))
-        try:
-            path, reused, build_s = codegen.compiled_library(fns, "arm_rhs_jac" if jacobian else "arm_rhs",
-                                                             COMPILE_FLAGS)
-            # without the Jacobian (Adams, functional iteration: never evaluated) CasADi still
-            # builds one when it sets up CVODES: finite differences, declared and left unused
-            native = ca.external("arm_rhs", str(path), {} if jacobian else {"enable_fd": True})
-        except RuntimeError as exc:
-            per_model[key] = exc
-        else:
-            per_model[key] = (native, {"cache_hit": reused, "build_s": build_s, "library": str(path),
-                                       "load_s": time.perf_counter() - t0 - build_s})
-    got = per_model[key]
-    if isinstance(got, Exception):
-        raise RuntimeError(str(got))
-    native, info = got
-    out = dict(info)
-    info.update(cache_hit=True, build_s=0.0, load_s=0.0)    # every later use in this process reuses the loaded library
-    return native, out
+        return fns
+    # without the Jacobian (Adams, functional iteration: never evaluated) CasADi still builds one
+    # when it sets up CVODES: finite differences, declared and left unused
+    return codegen.loaded_external(_COMPILED.setdefault(model, {}), key, functions,
+                                   "arm_rhs_jac" if jacobian else "arm_rhs", "arm_rhs",
+                                   {} if jacobian else {"enable_fd": True})
 
 
 @single_threaded_blas
