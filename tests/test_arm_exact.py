@@ -60,9 +60,16 @@ def test_clamped_link_frequencies_are_the_cantilever_with_tip_mass():
     exact = np.array(roots) ** 2 * math.sqrt(spec.EI / (spec.mass_per_length * spec.length**4)) / (2 * math.pi)
     K = 10
     got, coarser = clamped_frequencies(spec, K), clamped_frequencies(spec, K - 2)
-    # Rayleigh–Ritz: above the exact values, by no more than the K − 2 → K change (+ round-off)
-    assert np.all(got >= exact * (1 - 1e-12))
-    assert np.all(got - exact <= (coarser - got) + 1e-12 * exact)
+    # Rayleigh–Ritz: above the exact values, by no more than the K − 2 → K change, plus the
+    # generalized eigensolver's round-off: relative ~ eps·κ(M) on λ, half that on the frequency
+    # (κ(M) ≈ 4e7 for the Legendre basis at K = 10; 5 × eps·κ as the allowance, ~5e-8). The
+    # modes 1 and 2 have converged to that level, so their Ritz excess is pure round-off, which
+    # moved with the BLAS kernel (Haswell against SkylakeX) by ~1e-9.
+    arm = ExactArm([spec], shapes_per_link=K)
+    M = arm.linearised(np.zeros(arm.n))[0][1:, 1:]
+    roundoff = 5 * np.finfo(float).eps * np.linalg.cond(M) * exact
+    assert np.all(got >= exact - roundoff)
+    assert np.all(got - exact <= (coarser - got) + roundoff)
     assert got == pytest.approx(exact, rel=1e-6)      # and the series has converged well
 
 
