@@ -87,6 +87,7 @@ def reduced_model(links, gravity, basis):
 
 def run_reduced(case, basis, jit=False):
     from arm_exudyn import _quiet_c_output
+
     from flexmotion.arm.simulate import simulate
     t0 = time.perf_counter()
     model = reduced_model(case.links, case.gravity, basis)

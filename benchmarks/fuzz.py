@@ -41,10 +41,9 @@ from pathlib import Path  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+import fuzz_support as fs  # noqa: E402
 from hypothesis import HealthCheck, Phase, Verbosity, given, seed, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-
-import fuzz_support as fs  # noqa: E402
 
 COLUMNS = ("exit 0", "exit 2", "exit 1", "exit 3") + fs.FAILURES
 # the terminal, whatever a run in progress has redirected file descriptors 1 and 2 to

@@ -98,6 +98,7 @@ def main():
     # baseline: scipy.signal.dlsim on the same closed loop (linear without Coulomb friction)
     if not (setup.drive.coulomb_friction > 0 or setup.drive.lm_friction) and setup.move.x is None:
         import scipy.signal
+
         from flexmotion.gantry.dynamics import loop_inputs
         loops, _ = _loops(prep, beta)
         L = loops[0]

@@ -430,7 +430,7 @@ EXTREMES = (1e300, -1e300, 1e-300, -1e-300, 5e-324, -5e-324, 1.7976931348623157e
             1e30, -1e30, 1e-30, -1e-30, 0.0, -0.0)
 BIG_INTS = (1000, 10**6, 2**31, 2**63 - 1)
 WRONG_TYPES = ("1.0", "", "abc", "nan", True, False, [1.0], {}, {"value": 1.0},
-               datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.timezone.utc), datetime.date(2003, 4, 1))
+               datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.UTC), datetime.date(2003, 4, 1))
 
 
 def _weighted(draw, table: dict):
@@ -1326,7 +1326,7 @@ def run_case(command: Command | str, case: Case, options=None, *, workdir: Path 
 _scalars = st.one_of(
     st.booleans(), st.integers(-(2**63), 2**63 - 1), st.floats(allow_nan=True, allow_infinity=True),
     st.text(max_size=20),
-    st.datetimes(timezones=st.just(datetime.timezone.utc)), st.dates())
+    st.datetimes(timezones=st.just(datetime.UTC)), st.dates())
 _keys = st.text(max_size=8)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flexmotion.gantry.dynamics import DynamicSetup, DynamicsOptions, Drive, Mismatch, Move, rigid_axis_mass
+from flexmotion.gantry.dynamics import Drive, DynamicSetup, DynamicsOptions, Mismatch, Move, rigid_axis_mass
 from flexmotion.gantry.profiles import make_profile
 from flexmotion.gantry.servo import ServoDesign, gains_from_bandwidth
 from flexmotion.io.gantry_config import load_gantry_config

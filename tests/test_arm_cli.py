@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
+
 from flexmotion.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"

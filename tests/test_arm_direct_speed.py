@@ -2,7 +2,6 @@
 M_ee (direct._stage_functions and a batched numeric solve): the same values as the symbolic
 form (direct.point_function), far fewer instructions, and retargeting still works."""
 
-import dataclasses
 
 import numpy as np
 import pytest

@@ -19,13 +19,12 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipeinc, ellipk, ellipkinc
+from test_arm_frequencies import whole_arm_fe
+from test_arm_model import LINK1, LINK2, rigid_two_link
 
 from flexmotion.arm.exact import ExactArm
 from flexmotion.arm.links import LinkSpec
 from flexmotion.io.errors import InputError
-
-from test_arm_frequencies import whole_arm_fe
-from test_arm_model import LINK1, LINK2, rigid_two_link
 
 
 def hz(lam):

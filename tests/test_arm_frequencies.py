@@ -7,11 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 import scipy.linalg
+from test_arm_model import LINK1, LINK2
 
 from flexmotion.arm.model import ArmModel, ArmOptions
 from flexmotion.beam import BeamModel, Section
-
-from test_arm_model import LINK1, LINK2
 
 
 def whole_arm_fe(joints_free: bool, n_elements: int = 300, n_modes: int = 3) -> np.ndarray:

@@ -122,10 +122,10 @@ def test_the_iteration_limit_is_kept():
 
 # -- end to end: `arm solve` on the real arm, checked by `arm simulate --model exact` -------------
 
-import csv                                                     # noqa: E402
-from pathlib import Path                                       # noqa: E402
+import csv  # noqa: E402
+from pathlib import Path  # noqa: E402
 
-from cli_support import edit_toml, run, strict_json           # noqa: E402
+from cli_support import edit_toml, run, strict_json  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

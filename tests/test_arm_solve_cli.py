@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
+
 from flexmotion.arm.trajectory import straight_line
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"

@@ -10,14 +10,13 @@ import math
 
 import numpy as np
 import pytest
+from test_arm_model import LINK1, LINK2
 
 from flexmotion.arm.links import STATIC_LOADS, outboard_load, reduce_link
 from flexmotion.arm.model import ArmModel, ArmOptions
 from flexmotion.beam import BeamModel, Section, elements
 from flexmotion.io.arm_config import parse_arm_config
 from flexmotion.io.errors import InputError
-
-from test_arm_model import LINK1, LINK2
 
 # Load magnitudes (SI): tip force P [N], tip moment M [N·m], uniform q [N/m], linear q0 x/l [N/m]
 P, MOM, Q, Q0 = -3.0, 0.7, -9.2, 5.5

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
+
 from flexmotion.arm.model import ArmModel
-from flexmotion.arm.trajectory import MinimumNorm, OrientedPath, StraightPath, rigid_joint_trajectory, task_functions
+from flexmotion.arm.trajectory import MinimumNorm, StraightPath, rigid_joint_trajectory, task_functions
 from flexmotion.io.arm_config import load_arm_config
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_three_link.toml"

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from flexmotion.beam import BeamModel, BeamModelError, Material, Section
-from flexmotion.beam import elements
+from flexmotion.beam import BeamModel, BeamModelError, Material, Section, elements
 from flexmotion.beam.dynamic_stiffness import clamped_count, exact_frequencies, segment_dynamic_stiffness
 
 SEC = Section(EI=2.5e5, mass_per_length=12.0)

@@ -23,8 +23,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from cli_support import assert_bad_input, run
+
 from flexmotion.io.writers import OutputError, OutputFolder
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,15 +13,15 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
 import click
 import numpy as np
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
+
 from flexmotion.io.arm_config import load_torques
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,9 +70,9 @@ def test_run_json_says_which_run_wrote_the_folder(tmp_path, capsys):
     tau.write_text(TORQUES)
     out = tmp_path / "out"
     argv = ["arm", "simulate", str(cfg), "--torques", str(tau), "--out", str(out), "--q0", "0.1,0.9"]
-    before = datetime.now(timezone.utc)
+    before = datetime.now(UTC)
     rc, so, se = run(argv, capsys)
-    after = datetime.now(timezone.utc)
+    after = datetime.now(UTC)
     assert rc == 0, se
     rec = strict_json((out / "run.json").read_text(encoding="utf-8"))
     assert rec["command"] == ["flexmotion", *argv]

@@ -7,7 +7,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
 
 ARM = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"

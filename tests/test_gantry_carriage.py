@@ -8,10 +8,17 @@ import numpy as np
 import pytest
 
 from flexmotion.beam import Section
-from flexmotion.gantry.carriage import (Carriage, CarriageLoads, SelfLockingWarning,
-                                        driving_force_case_i, driving_force_case_ii,
-                                        driving_force_difference, roll_split,
-                                        self_locking_denominators, solve_driving_force)
+from flexmotion.gantry.carriage import (
+    Carriage,
+    CarriageLoads,
+    SelfLockingWarning,
+    driving_force_case_i,
+    driving_force_case_ii,
+    driving_force_difference,
+    roll_split,
+    self_locking_denominators,
+    solve_driving_force,
+)
 from flexmotion.gantry.fe import GantryBeam
 from flexmotion.gantry.system import Gantry
 

@@ -22,14 +22,24 @@ import math
 
 import numpy as np
 import pytest
-
 from gantry_dynamics_support import BALL_SCREW, DIRECT, constant_acceleration_move, example_gantry, make_setup
+
 from flexmotion.beam import Section
 from flexmotion.gantry import closed_form as cf
 from flexmotion.gantry import fe
 from flexmotion.gantry.carriage import driving_force_case_i, driving_force_difference
-from flexmotion.gantry.dynamics import (DynamicsError, DynamicsOptions, Drive, FrictionStepError, Mismatch, Move,
-                                        Preparation, _loops, loop_modes, simulate)
+from flexmotion.gantry.dynamics import (
+    Drive,
+    DynamicsError,
+    DynamicsOptions,
+    FrictionStepError,
+    Mismatch,
+    Move,
+    Preparation,
+    _loops,
+    loop_modes,
+    simulate,
+)
 from flexmotion.gantry.fe import GantryBeam
 from flexmotion.gantry.profiles import make_profile
 from flexmotion.gantry.servo import ServoDesign, gains_from_bandwidth, rigid_axis_poles

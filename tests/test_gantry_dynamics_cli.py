@@ -10,10 +10,10 @@ import tomllib
 
 import numpy as np
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
-from flexmotion.cli import main
 from gantry_dynamics_support import EXAMPLE, LINEAR_EXAMPLE
+
+from flexmotion.cli import main
 from flexmotion.io.gantry_config import load_gantry_config
 
 PNG = b"\x89PNG\r\n\x1a\n"

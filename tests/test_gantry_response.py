@@ -71,6 +71,7 @@ def test_spectrum_peaks_of_two_damped_tones():
 
 def test_blackman_harris_window_is_scipys():
     from scipy.signal.windows import blackmanharris
+
     from flexmotion.gantry.response import blackman_harris
     for n in (8, 101, 1000):
         assert np.allclose(blackman_harris(n), blackmanharris(n, sym=False), atol=1e-15)

@@ -6,10 +6,10 @@ import dataclasses
 import math
 
 import pytest
+from gantry_dynamics_support import EXAMPLE
 
 from flexmotion.gantry.design import ClosedFormMethod, design_window, settling_bound
 from flexmotion.io.gantry_config import load_gantry_config
-from gantry_dynamics_support import EXAMPLE
 
 LIMIT = 5e-3
 

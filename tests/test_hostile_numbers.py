@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cli_support import assert_bad_input, edit_toml, run, strict_json
+
 from flexmotion.arm.links import LinkSpec
 from flexmotion.arm.model import ArmModel, ArmOptions
 from flexmotion.arm.ocp import ArmOCP

@@ -17,11 +17,10 @@ from __future__ import annotations
 import tomllib
 from typing import Annotated
 
+import fuzz_support as fs
 import pytest
 from hypothesis import HealthCheck, Phase, example, given, settings
 from pydantic import PydanticUserError, TypeAdapter, ValidationError
-
-import fuzz_support as fs
 
 # deterministic; no shrinking (each run is seconds, and the mutations are already small:
 # Hypothesis reports the case as generated); no health check that depends on the clock

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import logging
 
-from flexmotion.arm.direct import DirectSolver
 from test_arm_direct_speed import problem
+
+from flexmotion.arm.direct import DirectSolver
 
 
 def test_the_direct_solver_logs_its_iterations_and_prints_nothing(caplog, capsys):

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -102,7 +102,7 @@ def _joint_space_case(name, description, links, gravity, q_start, q_end, t0, dur
                    (t0, t0 + duration))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _all() -> dict:
     links = paper_links()
     start, end, guess = (0.9, 0.3), (0.9, 0.8), (-0.5, 1.8)        # examples/arm_precise.toml [move]

@@ -43,6 +43,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from arm_exudyn import simulate_exudyn  # noqa: E402
+
 from flexmotion.io.arm_config import csv_rows, numeric_columns  # noqa: E402
 from flexmotion.io.errors import InputError  # noqa: E402  (one line, exit status 2)
 

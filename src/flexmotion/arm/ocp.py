@@ -46,7 +46,7 @@ class Weights:
     @classmethod
     def from_tolerances(cls, horizon_s: float, position_m: float, velocity_m_s: float,
                         acceleration_rad_s2: float, n_joints: int, angle_rad: float | None = None,
-                        angular_velocity_rad_s: float | None = None) -> "Weights":
+                        angular_velocity_rad_s: float | None = None) -> Weights:
         """Eq. (3.8): 1/A_p = T·(largest allowed tip error)², 1/A_v = T·(largest allowed tip
         velocity error)², 1/B = T·(largest allowed joint acceleration change)², T = tf⁺ − t0⁻;
         with ``angle_rad`` and ``angular_velocity_rad_s`` (an oriented task: the tool angle as a
@@ -84,7 +84,7 @@ def static_pose(model: ArmModel, target, q_guess, tol: float = 1e-13, max_iter: 
         f"no static equilibrium with the tip at {target.tolist()} ({residual})"))
 
 
-_STATIC_RESIDUALS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_STATIC_RESIDUALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _static_residual(model: ArmModel, oriented: bool = False) -> ca.Function:
@@ -158,7 +158,7 @@ class ArmOCP:
         self.outputs = ca.Function("outputs", [x, u, p], [q, qd, ca.vertcat(qrdd, qedd), tau, tip, tipd, y],
                                    ["x", "u", "p"], ["q", "qd", "qdd", "tau", "tip", "tipd", "task"])
 
-    def with_path(self, path) -> "ArmOCP":
+    def with_path(self, path) -> ArmOCP:
         """The same problem (model, weights, horizon and the symbolic functions, so a solver
         built for this one serves it: ``DirectSolver.retarget``) for another desired ``path``,
         with its own reference and boundary states (3.18)."""

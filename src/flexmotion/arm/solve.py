@@ -18,8 +18,8 @@ from ..blas import single_threaded_blas
 from ..errors import FlexmotionError, SolverError
 from ..io.limits import check_grid
 from .model import DEFLECTION_LIMIT, ArmModel
-from .simulate import SimulationError
 from .ocp import ArmOCP, OCPSolution, flag_non_finite, interpolate, non_finite
+from .simulate import SimulationError
 from .trajectory import rigid_torques
 
 METHODS = ("direct", "shooting")

@@ -35,7 +35,7 @@ class ReachError(FlexmotionError, ValueError):
     """A target is out of reach or the path passes through a singular configuration."""
 
 
-_TASKS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_TASKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def task_functions(model, oriented: bool = False) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:

@@ -72,26 +72,26 @@ class BeamModel:
         self._attachments.append(a)
         return a
 
-    def pin(self, x: float, displacement: float = 0.0) -> "BeamModel":
+    def pin(self, x: float, displacement: float = 0.0) -> BeamModel:
         """Translational support at x [m] with prescribed displacement [m]."""
         self._at(x).fix[W] = float(displacement)
         return self
 
-    def clamp(self, x: float, displacement: float = 0.0, rotation: float = 0.0) -> "BeamModel":
+    def clamp(self, x: float, displacement: float = 0.0, rotation: float = 0.0) -> BeamModel:
         """Translation and rotation prescribed at x: displacement [m], rotation [rad]."""
         a = self._at(x)
         a.fix[W], a.fix[THETA] = float(displacement), float(rotation)
         return self
 
-    def rotational_spring(self, x: float, k: float) -> "BeamModel":
+    def rotational_spring(self, x: float, k: float) -> BeamModel:
         """Rotational spring to ground at x, k [N·m/rad]; k = inf fixes the rotation at zero."""
         return self._spring(x, THETA, k)
 
-    def translational_spring(self, x: float, k: float) -> "BeamModel":
+    def translational_spring(self, x: float, k: float) -> BeamModel:
         """Translational spring to ground at x, k [N/m]; k = inf fixes the displacement at zero."""
         return self._spring(x, W, k)
 
-    def _spring(self, x: float, dof: int, k: float) -> "BeamModel":
+    def _spring(self, x: float, dof: int, k: float) -> BeamModel:
         k = float(k)
         if math.isnan(k) or k < 0:
             raise ValueError(f"spring stiffness must be >= 0, got {k!r}")
@@ -103,7 +103,7 @@ class BeamModel:
         return self
 
     def point_mass(self, x: float, mass: float, rotary_inertia: float = 0.0,
-                   side: str = "left") -> "BeamModel":
+                   side: str = "left") -> BeamModel:
         """Lumped mass [kg] and rotary inertia [kg·m²] at x; at a hinge, ``side`` says which
         side's rotation the inertia follows ("left" or "right")."""
         if mass < 0 or rotary_inertia < 0:
@@ -113,14 +113,14 @@ class BeamModel:
         a.mass[THETA_RIGHT if side == "right" else THETA] = float(rotary_inertia)
         return self
 
-    def hinge(self, x: float) -> "BeamModel":
+    def hinge(self, x: float) -> BeamModel:
         """An internal hinge at x: the beams either side share the displacement, not the slope."""
         if not 0.0 < x < self.length:
             raise ValueError(f"a hinge must be inside the beam, got x={x!r}")
         self._at(x).hinge = True
         return self
 
-    def change_section(self, x: float, section: Section) -> "BeamModel":
+    def change_section(self, x: float, section: Section) -> BeamModel:
         """From x onwards the beam has ``section`` (a node is placed at x)."""
         self._at(x)
         self._sections.append((float(x), section))
@@ -131,13 +131,13 @@ class BeamModel:
     def uniform(self) -> bool:
         return len(self._sections) == 1
 
-    def point_load(self, x: float, force: float = 0.0, moment: float = 0.0) -> "BeamModel":
+    def point_load(self, x: float, force: float = 0.0, moment: float = 0.0) -> BeamModel:
         """Point force [N] and moment [N·m] at x."""
         a = self._at(x)
         a.load[W], a.load[THETA] = float(force), float(moment)
         return self
 
-    def distributed_load(self, q: float, start: float = 0.0, end: float | None = None) -> "BeamModel":
+    def distributed_load(self, q: float, start: float = 0.0, end: float | None = None) -> BeamModel:
         """Uniform transverse load q [N/m] over [start, end] (default the whole beam); loads add."""
         end = self.length if end is None else float(end)
         if not 0.0 <= start < end <= self.length:
@@ -193,7 +193,7 @@ class BeamModel:
         m = np.array([self._sections[k][1].mass_per_length for k in which])
         return EI, m
 
-    def assemble(self) -> "Assembly":
+    def assemble(self) -> Assembly:
         """Global stiffness, mass and load (dense) with springs, masses and point loads added."""
         nodes = self.nodes()
         L = np.diff(nodes)
@@ -240,7 +240,7 @@ class BeamModel:
         return Assembly(nodes=nodes, K=K, M=M, f=f, fixed=fixed, springs=spring_rows,
                         node_dofs=node_dofs, elem_dofs=idx, EI=EI)
 
-    def strain_factor(self, asm: "Assembly") -> np.ndarray:
+    def strain_factor(self, asm: Assembly) -> np.ndarray:
         """A with K = AᵀA: element curvature rows and √k rows for the springs."""
         L = np.diff(asm.nodes)
         A = np.zeros((2 * L.size + len(asm.springs), asm.K.shape[0]))
@@ -265,13 +265,13 @@ class BeamModel:
             raise BeamModelError("the beam is not supported enough to carry load: hold its "
                                  "translation at two points, or translation and rotation at one")
 
-    def _dof_scale(self, asm: "Assembly") -> np.ndarray:
+    def _dof_scale(self, asm: Assembly) -> np.ndarray:
         # Rotations scaled by the mean element length so that w and h·θ have like magnitudes.
         scale = np.full(asm.K.shape[0], self.length / (asm.nodes.size - 1))
         scale[asm.node_dofs[:, 0]] = 1.0
         return scale
 
-    def static(self) -> "StaticSolution":
+    def static(self) -> StaticSolution:
         """Static displacements under the loads and prescribed support displacements."""
         with np.errstate(over="ignore", invalid="ignore"):    # a non-finite system is refused below
             asm = self.assemble()
@@ -303,7 +303,7 @@ class BeamModel:
         u[free] = y * d
         return StaticSolution(self, asm, u)
 
-    def modes(self, n_modes: int = 3) -> "ModalSolution":
+    def modes(self, n_modes: int = 3) -> ModalSolution:
         """Lowest ``n_modes`` natural frequencies and mass-normalised mode shapes."""
         with np.errstate(over="ignore", invalid="ignore"):    # a non-finite system is refused below
             asm = self.assemble()

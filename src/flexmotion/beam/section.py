@@ -54,7 +54,7 @@ class Section:
         _positive("mass_per_length", self.mass_per_length)
 
     @classmethod
-    def from_material(cls, material: Material, area: float, second_moment: float) -> "Section":
+    def from_material(cls, material: Material, area: float, second_moment: float) -> Section:
         """Section from a material and the area A [m²] and second moment I [m⁴]."""
         area = _positive("area", area)
         second_moment = _positive("second_moment", second_moment)
@@ -62,13 +62,13 @@ class Section:
                    area=area, second_moment=second_moment)
 
     @classmethod
-    def rectangle(cls, material: Material, b: float, h: float) -> "Section":
+    def rectangle(cls, material: Material, b: float, h: float) -> Section:
         """Solid rectangle b × h [m]; I = b h³/12."""
         b, h = _positive("b", b), _positive("h", h)
         return cls.from_material(material, b * h, b * h**3 / 12.0)
 
     @classmethod
-    def box(cls, material: Material, b: float, h: float, t: float) -> "Section":
+    def box(cls, material: Material, b: float, h: float, t: float) -> Section:
         """Rectangular hollow section, outer b × h [m], uniform wall thickness t [m]."""
         b, h, t = _positive("b", b), _positive("h", h), _positive("t", t)
         if 2.0 * t >= min(b, h):
@@ -77,7 +77,7 @@ class Section:
         return cls.from_material(material, b * h - bi * hi, (b * h**3 - bi * hi**3) / 12.0)
 
     @classmethod
-    def tube(cls, material: Material, D: float, t: float) -> "Section":
+    def tube(cls, material: Material, D: float, t: float) -> Section:
         """Circular tube of outer diameter D [m] and wall thickness t [m] (t = D/2: solid)."""
         D, t = _positive("D", D), _positive("t", t)
         if 2.0 * t > D:

@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import InputError, SolverError, Unconverged
 from .common import current_run, destination, parse_angles, positive_option
 
+
 @click.group(short_help="Planar n-link flexible robot arm.")
 def arm():
     """Planar n-link flexible arm (Kim & Lee): model, simulation, inverse dynamics by optimal control."""
@@ -64,7 +65,8 @@ def rigid_torques_cmd(file, out_file):
               help="the reduced (assumed-modes) model of [model] or the geometrically exact one")
 def simulate(file, torque_file, out_dir, q0, t_end, dt_out, integrator, jit, model_kind):
     """Forward simulation from rest in static equilibrium under the given torques."""
-    from ..arm.simulate import SimulationError, simulate as run
+    from ..arm.simulate import SimulationError
+    from ..arm.simulate import simulate as run
     from ..arm.trajectory import ReachError, rigid_ik
     from ..io.arm_config import load_torques
     from ..io.provenance import RUN_FILE
@@ -129,7 +131,8 @@ def solve(file, method, out_dir, no_verify, no_refine, no_figures, quiet):
     verified in the geometrically exact model and, when the weights come from [ocp.tolerances],
     corrected until the exact model's tip meets the position tolerance."""
     from ..arm.shooting import ShootingCostError
-    from ..arm.solve import RefineError, solve as run
+    from ..arm.solve import RefineError
+    from ..arm.solve import solve as run
     from ..arm.trajectory import ReachError
     from ..io.provenance import RUN_FILE
     from ..io.writers import OutputFolder, dumps, write_csv
@@ -218,6 +221,7 @@ def _unusable_marks(sol, head: list[str], data) -> tuple[str, ...]:
 
 def _solve_figures(res, title: str, folder: Path) -> None:
     import matplotlib.pyplot as plt
+
     from ..plots.arm_ocp import solution_figures
     sims = None
     if res.verification is not None:

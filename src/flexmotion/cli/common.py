@@ -11,6 +11,7 @@ from ..errors import InputError
 from ..io.provenance import RunRecord
 from ..io.writers import check_destination
 
+
 def parse_beta(text: str, name: str = "--beta") -> float:
     try:
         v = float(text)

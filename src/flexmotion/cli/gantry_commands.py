@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import InputError, SolverError
 from .common import MAX_POSITIONS, check_count, current_run, destination, parse_beta
 
+
 def _load(path: str):
     from ..io.gantry_config import load_gantry_config
     cfg = load_gantry_config(path)
@@ -33,17 +34,17 @@ def gantry():
 @click.option("--quiet", is_flag=True, help="no progress messages")
 def design(file, out_dir, quiet):
     """Fig. 10 design procedure: the admissible window of the stiffness ratio beta."""
+    from ..gantry.study import run_design
     from ..io.gantry_output import study_to_dict, summary_table
     from ..io.gantry_report import write_design_outputs
-    from ..gantry.study import run_design
 
     out = destination(out_dir)
     cfg, g, req = _load(file)
     progress = None if quiet else (lambda msg: click.echo(f"... {msg}", err=True))
     settling = None
     if req.settling_time_limit is not None:
-        from ..gantry.sweep import SettlingCriterion
         from ..gantry.dynamics import check_friction_step
+        from ..gantry.sweep import SettlingCriterion
         settling = SettlingCriterion(_dynamic_setup(cfg, file, "requirements.settling_time_limit"))
         _run_dynamics(file, check_friction_step, settling.setup, settling.prep)
     study = _run_dynamics(file, run_design, g, req, cfg.analysis.design_beta, cfg.analysis.n_modes,
@@ -162,7 +163,8 @@ def _run_dynamics(path: str, fun, *args):
 @click.option("--quiet", is_flag=True, help="no progress messages")
 def gantry_simulate(file, out_dir, beta, quiet):
     """Simulate the file's [move] in time: head error, joint moments, driving forces, settling."""
-    from ..gantry.dynamics import check_friction_step, simulate as run
+    from ..gantry.dynamics import check_friction_step
+    from ..gantry.dynamics import simulate as run
     from ..io.gantry_dynamics_output import simulation_text, write_simulation_outputs
 
     out = destination(out_dir)

@@ -46,10 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..beam import BeamModel
+from ..beam import BeamModel, elements
 from ..blas import single_threaded_blas
 from ..errors import FlexmotionError
-from ..beam import elements
 from . import closed_form as cf
 from . import fe
 from .guide import driving_force_scalar, driving_forces

@@ -43,7 +43,7 @@ class PIDGains:
     ki: float
     kd: float
 
-    def scaled(self, factor: float) -> "PIDGains":
+    def scaled(self, factor: float) -> PIDGains:
         return PIDGains(self.kp * factor, self.ki * factor, self.kd * factor)
 
 

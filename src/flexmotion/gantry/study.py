@@ -11,12 +11,24 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..beam.dynamic_stiffness import exact_frequencies
+from ..blas import single_threaded_blas
 from . import closed_form as cf
 from . import fe
 from .carriage import SelfLockingWarning, driving_force_difference, self_locking_denominators, solve_driving_force
-from ..blas import single_threaded_blas
-from .design import (Bound, ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements, SolverError,
-                     _bound, _worst_over_travel, clamped_with_head, design_window, settling_bound)
+from .design import (
+    Bound,
+    ClosedFormMethod,
+    DesignWindow,
+    ExactRatioMethod,
+    FEMethod,
+    Requirements,
+    SolverError,
+    _bound,
+    _worst_over_travel,
+    clamped_with_head,
+    design_window,
+    settling_bound,
+)
 from .system import Gantry
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..blas import single_threaded_blas
-from .dynamics import DynamicSetup, DynamicsError, FrictionStepError, Preparation, SimulationResult, simulate
+from .dynamics import DynamicsError, DynamicSetup, FrictionStepError, Preparation, SimulationResult, simulate
 
 SWEEP_COLUMNS = (
     ("beta", "beta", ""),

@@ -53,6 +53,7 @@ def write_simulation_outputs(res, cfg, out_dir: Path, csv_step: int = 1, progres
     """timeseries.csv, summary.json, time_histories.png, settling.png and (with ``run``, the
     run's record) run.json; returns the summary."""
     import matplotlib.pyplot as plt
+
     from ..plots.gantry_dynamics import settling_figure, time_histories_figure
     summary = simulation_summary(res, cfg, csv_step)
     with OutputFolder(out_dir, managed=SIMULATE_FILES, run=run) as tmp:
@@ -73,6 +74,7 @@ def write_sweep_outputs(sweep, cfg, out_dir: Path, settling_limit: float | None 
     """sweep.csv, sweep.json, sweep.png and (with ``run``, the run's record) run.json; returns
     the JSON data."""
     import matplotlib.pyplot as plt
+
     from ..plots.gantry_dynamics import sweep_figure
     data = {"flexmotion_version": __version__, "title": cfg.title, **sweep.summary(),
             "settling_time_limit_s": settling_limit, "input": cfg.model_dump()}

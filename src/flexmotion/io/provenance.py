@@ -15,7 +15,7 @@ import os
 import platform
 import sys
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
@@ -29,7 +29,7 @@ STATUSES = ("ok", "unconverged", "non_finite", "verification_failed", "tolerance
 
 def utc_now() -> str:
     """The time now, ISO 8601 in UTC to the millisecond: ``2025-01-31T12:00:00.123Z``."""
-    return datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    return datetime.now(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 def sha256(path: str | Path) -> str:
