@@ -26,11 +26,25 @@ class OutputError(FlexmotionError):
     operating system's reason, on one line, and says what the destination holds now."""
 
 
-class SolverError(FlexmotionError, RuntimeError):
-    """A solver failed (did not converge, or its numbers left double precision); the message
-    gives the status and the residual."""
+class _Outcome:
+    """The solver's own account, kept beside the message: ``status`` (its status string, or
+    None) and ``residual`` (the last residual in the solver's own norm, or None)."""
+
+    def __init__(self, message: str, *, status: str | None = None, residual: float | None = None):
+        super().__init__(message)
+        self.status = status
+        self.residual = residual
+
+    def __reduce__(self):       # status and residual survive pickling (a worker process's error)
+        return (type(self), self.args, self.__dict__)
 
 
-class Unconverged(FlexmotionError):
+class SolverError(_Outcome, FlexmotionError, RuntimeError):
+    """A solver failed (its numbers left double precision, a simulation stopped); the message
+    gives the status and the residual, also kept as ``status`` and ``residual``."""
+
+
+class Unconverged(_Outcome, FlexmotionError):
     """An iterative solution did not converge, or torques did not reach their tolerance; the
-    results are written and marked so (exit status 3)."""
+    results are written and marked so (exit status 3). ``status`` and ``residual`` as for
+    :class:`SolverError`."""

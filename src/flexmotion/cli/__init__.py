@@ -19,8 +19,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import click  # noqa: E402
 
 from .. import __version__  # noqa: E402
-from ..beam import BeamModelError  # noqa: E402
-from ..errors import InputError, OutputError, SolverError, Unconverged  # noqa: E402
+from ..errors import FlexmotionError, InputError, OutputError, SolverError, Unconverged  # noqa: E402
 from ..io.provenance import RunRecord, previous_run  # noqa: E402
 
 
@@ -55,30 +54,39 @@ def _aborted(run: RunRecord) -> str:
     return f"flexmotion: aborted, nothing written to {dest}"
 
 
+# What each error means to the caller of the command: the exit status and the line's prefix.
+# The first entry the error is an instance of wins; a FlexmotionError a command did not turn
+# into one of the kinds above it (BeamModelError: a beam model the solver cannot use) is a
+# solver failure.
+EXIT_STATUS = (
+    (OutputError, 2, "error: --out: "),
+    (InputError, 2, "error: "),
+    (click.exceptions.UsageError, 2, "error: "),
+    (SolverError, 1, "solver failed: "),
+    (Unconverged, 3, "not converged: "),
+    (FlexmotionError, 1, "solver failed: "),
+)
+
+
+def _exit_status(exc: Exception) -> int:
+    """Print the error's one line to stderr and give its exit status (EXIT_STATUS)."""
+    for kind, status, prefix in EXIT_STATUS:
+        if isinstance(exc, kind):
+            text = exc.format_message() if isinstance(exc, click.exceptions.UsageError) else str(exc)
+            click.echo(f"flexmotion: {prefix}{_one_line(text)}", err=True)
+            return status
+    raise exc
+
+
 def main(argv=None) -> int:
-    """Entry point: maps input errors to exit status 2 with a one-line message."""
+    """Entry point: runs one command; its errors become one line on stderr and an exit status
+    (EXIT_STATUS: 2 bad input, 1 solver failure, 3 not converged, 130 interrupted)."""
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     run = RunRecord(argv)
     try:
         cli.main(args=argv, prog_name="flexmotion", standalone_mode=False, obj=run)
-    except OutputError as exc:
-        click.echo(f"flexmotion: error: --out: {_one_line(exc)}", err=True)
-        return 2
-    except InputError as exc:
-        click.echo(f"flexmotion: error: {_one_line(exc)}", err=True)
-        return 2
-    except click.exceptions.UsageError as exc:
-        click.echo(f"flexmotion: error: {_one_line(exc.format_message())}", err=True)
-        return 2
-    except BeamModelError as exc:
-        click.echo(f"flexmotion: solver failed: {_one_line(exc)}", err=True)
-        return 1
-    except SolverError as exc:
-        click.echo(f"flexmotion: solver failed: {_one_line(exc)}", err=True)
-        return 1
-    except Unconverged as exc:
-        click.echo(f"flexmotion: not converged: {_one_line(exc)}", err=True)
-        return 3
+    except (FlexmotionError, click.exceptions.UsageError) as exc:
+        return _exit_status(exc)
     except (click.exceptions.Abort, KeyboardInterrupt):
         click.echo(_aborted(run), err=True)
         return 130
