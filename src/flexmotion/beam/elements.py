@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["stiffness", "consistent_mass", "uniform_load", "shape_functions", "strain_factor"]
+
 # Element matrices split by powers of the element length L, so that a whole mesh is one
 # broadcast: k = EI Σ_p K_p L^(p−3), m = m_l Σ_p M_p L^(p+1).
 _K_BY_POWER = (

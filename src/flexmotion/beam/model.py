@@ -25,6 +25,8 @@ from ..errors import FlexmotionError
 from . import elements
 from .section import Section
 
+__all__ = ["RIGID_SPRING", "BeamModel", "BeamModelError", "Assembly", "StaticSolution", "ModalSolution"]
+
 W, THETA, THETA_RIGHT = 0, 1, 2  # local DOF index at a node; THETA_RIGHT: right of a hinge
 RIGID_SPRING = 1e10  # springs stiffer than this × the beam's own diagonal stiffness are held
 

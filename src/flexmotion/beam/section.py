@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+__all__ = ["Material", "Section", "STEEL", "ALUMINIUM"]
+
 
 def _positive(name: str, value: float) -> float:
     value = float(value)

@@ -21,6 +21,8 @@ from pathlib import Path
 
 from .. import __version__
 
+__all__ = ["RUN_FILE", "DEPENDENCIES", "STATUSES", "utc_now", "sha256", "versions", "RunRecord", "previous_run"]
+
 RUN_FILE = "run.json"
 DEPENDENCIES = ("numpy", "scipy", "casadi", "pydantic", "click", "matplotlib")
 # ok: the results are what was asked for; the others say why they must not be taken as such

@@ -12,6 +12,9 @@ from pydantic_core import PydanticUndefined
 
 from .errors import InputError
 
+__all__ = ["Positive", "NonNegative", "Finite", "MASS_RATIO", "bounded", "quantity", "in_range", "Strict",
+           "read_text", "read_toml", "describe"]
+
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]

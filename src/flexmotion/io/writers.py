@@ -18,6 +18,9 @@ import numpy as np
 
 from ..errors import OutputError
 
+__all__ = ["to_jsonable", "UNUSABLE_MARKS", "write_csv", "dumps", "check_destination", "OutputFolder", "OutputFile",
+           "OutputError"]
+
 
 def to_jsonable(obj):
     """Plain JSON types; inf and nan become None (JSON has no such numbers)."""
