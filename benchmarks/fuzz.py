@@ -172,7 +172,7 @@ def main(argv=None) -> int:
                                  [f"timeout: no result after {stuck:.0f} s, stuck where the alarm cannot "
                                   f"interrupt it (compiled code); the run was abandoned"])
 
-            def save_it(folder, cmd=cmd, case=case, options=options):
+            def save_it(folder, cmd=cmd, case=case, options=options, outcome=outcome):
                 torques = folder / "tau.csv" if cmd.name == "arm simulate" else None
                 argv = cmd.argv(folder / "config.toml", folder / "out", torques, options)
                 save_case(folder, cmd, case, options, case.toml(), ".venv/bin/flexmotion " + " ".join(argv),

@@ -124,7 +124,9 @@ def test_exact_frequencies_textbook_and_tip_mass():
     assert exact_frequencies(ss, 3) == pytest.approx(omega(LAMBDA_SS) / (2 * np.pi), rel=1e-11)
     # cantilever with tip mass Mt: 1 + cos λ cosh λ + (Mt/mL) λ (cos λ sinh λ − sin λ cosh λ) = 0
     ratio = 0.8
-    lam1 = brentq(lambda x: 1 + np.cos(x) * np.cosh(x) + ratio * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x)), 0.5, 1.875)
+    def frequency_equation(x):
+        return 1 + np.cos(x) * np.cosh(x) + ratio * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x))
+    lam1 = brentq(frequency_equation, 0.5, 1.875)
     tip = BeamModel(L, SEC, 200).clamp(0).point_mass(L, ratio * SEC.mass_per_length * L)
     assert exact_frequencies(tip, 1)[0] == pytest.approx(omega(lam1) / (2 * np.pi), rel=1e-11)
     assert tip.modes(1).frequencies_hz[0] == pytest.approx(omega(lam1) / (2 * np.pi), rel=1e-10)

@@ -136,7 +136,8 @@ print(json.dumps({"mode_bits_apply": mode_bits_apply, "results": results}))
 def test_read_only_out_is_refused_at_once(tmp_path):
     """For each command: an --out inside a read-only folder, and an existing read-only --out
     (rigid-torques: an existing file in a read-only folder). Exit 2, one line naming --out and
-    the OS reason, before any computation (the computations are trapped: reaching one fails the test), nothing changed."""
+    the OS reason, before any computation (the computations are trapped: reaching one fails the
+    test), nothing changed."""
     locked = tmp_path / "locked"                      # read-only, with a previous result inside
     locked.mkdir()
     (locked / "torques.csv").write_text("old\n")

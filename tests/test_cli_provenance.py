@@ -109,7 +109,8 @@ def test_interrupt_after_writing_says_the_results_are_complete(tmp_path, capsys,
     assert rc == 130 and "Traceback" not in se
     assert message(se) == [f"flexmotion: aborted after writing {out}"]
     rec = strict_json((out / "run.json").read_text(encoding="utf-8"))
-    assert rec["status"] == "ok" and rec["inputs"]["config"]["sha256"] == hashlib.sha256(GANTRY.read_bytes()).hexdigest()
+    assert rec["status"] == "ok"
+    assert rec["inputs"]["config"]["sha256"] == hashlib.sha256(GANTRY.read_bytes()).hexdigest()
     assert {"timeseries.csv", "summary.json", "run.json"} <= {p.name for p in out.iterdir()}
 
 
@@ -156,7 +157,7 @@ def test_interrupt_while_the_files_move_in_puts_the_previous_result_back(tmp_pat
 
 
 def test_interrupt_into_a_new_folder_writes_nothing(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("flexmotion.arm.solve.solve", interrupt)
+    monkeypatch.setattr(pytest.importorskip("flexmotion.arm.solve"), "solve", interrupt)   # the module: arm.solve is the function too
     cfg = edit_toml(ARM, tmp_path, set=ARM_FAST)
     out = tmp_path / "out"
     rc, so, se = run(["arm", "solve", cfg, "--out", out, "--quiet"], capsys)
@@ -190,7 +191,7 @@ def test_an_unconverged_trajectory_says_so_in_its_first_line(tmp_path, capsys):
     first, header = (out / "trajectory.csv").read_text().splitlines()[:2]
     assert first == (f"# NOT CONVERGED: direct status 'iteration limit', residual {summary['residual']:.3e} "
                      "after 1 iterations; do not use these torques")
-    assert header.startswith("t,q1,q2,")
+    assert header.startswith("t_s,q1_rad,q2_rad,")
     assert strict_json((out / "run.json").read_text())["status"] == "unconverged"
     # the project's own reader refuses it, naming the file, the line and the mark
     rc, so, se = run(["arm", "simulate", ARM, "--torques", out / "trajectory.csv", "--out", tmp_path / "sim"], capsys)
@@ -205,13 +206,13 @@ def test_a_non_finite_trajectory_is_marked_too(tmp_path, capsys, monkeypatch):
     def with_a_nan(self):
         head, data = real(self)
         data = data.copy()
-        data[5, head.index("tau1")] = np.nan
+        data[5, head.index("tau1_Nm")] = np.nan
         return head, data
     monkeypatch.setattr(SolveResult, "columns", with_a_nan)
     out = solve_unconverged(tmp_path, capsys)
     lines = (out / "trajectory.csv").read_text().splitlines()
     assert lines[0].startswith("# NOT CONVERGED: ")
-    assert lines[1] == "# NOT FINITE: non-finite values in tau1; do not use these torques"
+    assert lines[1] == "# NOT FINITE: non-finite values in tau1_Nm; do not use these torques"
     assert strict_json((out / "run.json").read_text())["status"] == "non_finite"
 
 

@@ -13,11 +13,13 @@ from flexmotion.errors import FlexmotionError, InputError, OutputError, SolverEr
 
 def _package_exceptions():
     """Every exception class defined in a flexmotion module (walking the package); warnings
-    (gantry.carriage.SelfLockingWarning) are not errors."""
+    (gantry.carriage.SelfLockingWarning) are not errors; a __main__ module runs a program."""
     found = {}
     for info in pkgutil.walk_packages(flexmotion.__path__, "flexmotion."):
+        if info.name.endswith(".__main__"):
+            continue
         module = importlib.import_module(info.name)
-        for name, obj in vars(module).items():
+        for obj in vars(module).values():
             if (inspect.isclass(obj) and issubclass(obj, BaseException) and not issubclass(obj, Warning)
                     and obj.__module__.startswith("flexmotion")):
                 found[f"{obj.__module__}.{obj.__qualname__}"] = obj

@@ -224,7 +224,8 @@ def test_check_grid_refuses_beyond_its_cap_and_names_the_numbers():
     for n in (cap + 1, math.inf, math.nan, 1e300):
         with pytest.raises(InputError) as exc:
             check_grid("move.dt", n, "0.1 s over a 1 s horizon", 50)
-        assert str(exc.value) == f"move.dt: 0.1 s over a 1 s horizon is {n:.3g} samples (at most {cap:.3g}; 50 numbers each)"
+        assert str(exc.value) == (f"move.dt: 0.1 s over a 1 s horizon is {n:.3g} samples "
+                                  f"(at most {cap:.3g}; 50 numbers each)")
     with pytest.raises(InputError, match=r"^ocp.shooting.step: .* is 11 RK4 steps \(at most 10\)$"):
         check_grid("ocp.shooting.step", 11, "x", unit="RK4 steps", cap=10)
 

@@ -121,6 +121,7 @@ def issue_case(example: str, *settings_: tuple) -> fs.Case:
 
 @pytest.mark.slow
 @bounded(100)
+@pytest.mark.slow
 @given(fs.cases("gantry", max_mutations=2, mix=fs.MIX_BROAD, cheap=True))
 @example(issue_case("gantry_chip_mounter", (("beam", "length"), 1e300)))
 @example(issue_case("gantry_chip_mounter", (("requirements", "sync_error_normal"), 1e300)))
@@ -133,6 +134,7 @@ def test_gantry_modes_and_error(case):
 
 @pytest.mark.slow
 @bounded(40)
+@pytest.mark.slow
 @given(fs.cases("arm", max_mutations=2, mix=fs.MIX_BROAD, cheap=True))
 @example(issue_case("arm_paper", (("links", 0, "hub_mass"), 1e300)))
 @example(issue_case("arm_paper", (("links", 1, "tip_mass"), 1e300)))
@@ -149,6 +151,7 @@ def test_arm_rigid_torques_and_simulate(case):
 
 @pytest.mark.slow
 @bounded(6)
+@pytest.mark.slow
 @given(fs.cases("gantry", max_mutations=1, mix=fs.MIX_VALID, cheap=True))
 @example(issue_case("gantry_chip_mounter", (("move", "max_velocity"), 1e-300)))
 @example(issue_case("gantry_chip_mounter", (("move", "distance"), 1e300)))
@@ -164,6 +167,7 @@ def test_gantry_sweep(case):
 
 @pytest.mark.slow
 @bounded(2)
+@pytest.mark.slow
 @given(fs.cases("gantry", max_mutations=1, mix=fs.MIX_VALID, cheap=True))
 @example(issue_case("gantry_chip_mounter", (("beam", "length"), 1e300)))
 @example(issue_case("gantry_chip_mounter", (("requirements", "sync_error_normal"), 1e300)))
