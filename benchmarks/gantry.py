@@ -25,7 +25,7 @@ from flexmotion.gantry import closed_form as cf
 from flexmotion.gantry import fe
 from flexmotion.gantry.design import ClosedFormMethod, ExactRatioMethod, FEMethod, design_window
 from flexmotion.gantry.study import run_design
-from flexmotion.io.gantry_config import load_gantry_config
+from flexmotion.io.gantry_config import load_gantry
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gantry_chip_mounter.toml"
 
@@ -43,8 +43,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    cfg = load_gantry_config(EXAMPLE)
-    g, req = cfg.gantry(), cfg.requirements_obj()
+    case = load_gantry(EXAMPLE)
+    g, req = case.gantry, case.requirements
 
     print("design procedure (Fig. 10) on examples/gantry_chip_mounter.toml, best of", args.repeat)
     t_cf, w_cf = best_of(lambda: design_window(ClosedFormMethod(g), req), args.repeat)

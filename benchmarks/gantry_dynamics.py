@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from flexmotion.gantry.dynamics import Preparation, _loops, simulate
+from flexmotion.gantry.dynamics import Preparation, closed_loops, simulate
 from flexmotion.gantry.sweep import beta_sweep
-from flexmotion.io.gantry_config import load_gantry_config
+from flexmotion.io.gantry_config import load_gantry
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "gantry_chip_mounter.toml"
@@ -56,15 +56,16 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--example", default=str(EXAMPLE))
     args = ap.parse_args()
-    cfg = load_gantry_config(args.example)
-    setup = cfg.dynamic_setup("the benchmark")
-    beta = cfg.dynamics.beta if cfg.dynamics.beta is not None else 1.0
+    case = load_gantry(args.example)
+    setup = case.require_dynamics("the benchmark")
+    beta = case.beta if case.beta is not None else 1.0
     print(f"{Path(args.example).name}: {setup.move.y.kind} move of {setup.move.y.distance:g} m in "
           f"{setup.move.y.duration:.3f} s, {setup.move.t_after:g} s after, sampled at "
           f"{setup.servo.sample_rate_hz:g} Hz, beta = {beta:g}")
 
     print("\nmesh convergence (relative change against the finest mesh; settling in us)")
-    print("  elements  states  peak e_F [um]  peak M [N*m]  peak dF [N]   settling [ms]   d(e_F)    d(M)      d(dF)     d(ts) [us]")
+    print("  elements  states  peak e_F [um]  peak M [N*m]  peak dF [N]   settling [ms]   d(e_F)    d(M)      d(dF)    "
+          " d(ts) [us]")
     runs = {}
     for n in MESHES:
         s = dataclasses.replace(setup, options=dataclasses.replace(setup.options, n_elements=n))
@@ -89,8 +90,10 @@ def main():
     prep = Preparation(s)
     t_warm, _ = best_of(lambda: simulate(s, beta, prep), args.repeat)
     sim_s = res.t[-1]
-    print(f"\none move at {n_conv} elements ({res.n_states} states, {res.t.size} steps, {sim_s:.3f} s simulated), best of {args.repeat}")
-    print(f"  whole simulation (mesh, discretisation, loop, outputs)  {t_cold * 1e3:8.1f} ms   aim <= {AIM_MOVE_S * 1e3:.0f} ms: "
+    print(f"\none move at {n_conv} elements ({res.n_states} states, {res.t.size} steps, {sim_s:.3f} s simulated), best "
+          f"of {args.repeat}")
+    print(f"  whole simulation (mesh, discretisation, loop, outputs)  {t_cold * 1e3:8.1f} ms   aim <= "
+          f"{AIM_MOVE_S * 1e3:.0f} ms: "
           f"{'met' if t_cold <= AIM_MOVE_S else 'MISSED'} ({t_cold / AIM_MOVE_S:.2f} of the aim)")
     print(f"  reusing the beta-independent preparation                 {t_warm * 1e3:8.1f} ms")
     print(f"  real-time factor                                         {sim_s / t_cold:8.1f} x")
@@ -100,15 +103,15 @@ def main():
         import scipy.signal
 
         from flexmotion.gantry.dynamics import loop_inputs
-        loops, _ = _loops(prep, beta)
+        loops, _ = closed_loops(prep, beta)
         L = loops[0]
         W, W_rest = loop_inputs(prep, beta)
         X0 = np.linalg.solve(np.eye(L.A.shape[0]) - L.A, L.B @ W_rest)
         sys_d = (L.A, L.B, L.Cy, L.Dy, prep.dt)
         t_dl, (_, Y, Xd) = best_of(lambda: scipy.signal.dlsim(sys_d, W, x0=X0), max(1, args.repeat // 2))
         q = np.zeros((Xd.shape[0], prep.n_b))
-        from flexmotion.gantry.dynamics import _free_beam_dofs
-        free = _free_beam_dofs(prep, beta)
+        from flexmotion.gantry.dynamics import free_beam_dofs
+        free = free_beam_dofs(prep, beta)
         n = L.n_plant_state // 2
         q[:, free] = (Xd[:, :n] @ L.T.T)[:, :free.size]
         dofs, N = prep.shape(prep.f)
@@ -126,7 +129,8 @@ def main():
     st = sweep.column("settling_time_s")
     print("  settling time [ms] against beta:")
     for b, v, e in zip(betas, st, sweep.column("peak_head_error_m")):
-        print(f"    beta = {b:7.4f}   {'not settled' if np.isnan(v) else f'{v * 1e3:7.3f}'}   peak e_F {e * 1e6:7.2f} um")
+        print(f"    beta = {b:7.4f}   {'not settled' if np.isnan(v) else f'{v * 1e3:7.3f}'}   peak e_F {e * 1e6:7.2f} "
+              "um")
 
 
 if __name__ == "__main__":

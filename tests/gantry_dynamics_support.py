@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flexmotion.gantry.dynamics import Drive, DynamicSetup, DynamicsOptions, Mismatch, Move, rigid_axis_mass
+from flexmotion.gantry.dynamics import Drive, DynamicSetup, DynamicsOptions, Mismatch, Move
 from flexmotion.gantry.profiles import make_profile
-from flexmotion.gantry.servo import ServoDesign, gains_from_bandwidth
-from flexmotion.io.gantry_config import load_gantry_config
+from flexmotion.gantry.servo import tuned_servo
+from flexmotion.io.gantry_config import load_gantry
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "gantry_chip_mounter.toml"
@@ -20,17 +20,18 @@ DIRECT = Drive(carriage_mass=15.0, kind="direct", viscous_friction=50.0)
 
 
 def example_gantry():
-    return load_gantry_config(EXAMPLE).gantry()
+    return load_gantry(EXAMPLE).gantry
 
 
 def make_setup(gantry=None, drive: Drive = BALL_SCREW, bandwidth_hz: float = 60.0, sample_rate_hz: float = 1e4,
-               move: Move | None = None, mismatch: Mismatch = Mismatch(), options: DynamicsOptions = DynamicsOptions(),
+               move: Move | None = None, mismatch: Mismatch | None = None, options: DynamicsOptions | None = None,
                band: float = 5e-6, **servo) -> DynamicSetup:
     g = gantry or example_gantry()
-    gains = gains_from_bandwidth(rigid_axis_mass(g, drive), bandwidth_hz, 0.7, 0.25)
+    mismatch = Mismatch() if mismatch is None else mismatch
+    options = DynamicsOptions() if options is None else options
     sv = dict(derivative_filter_hz=1500.0, delay_samples=1)
     sv.update(servo)
-    design = ServoDesign((gains, gains), sample_rate_hz, **sv)
+    design = tuned_servo(g, drive, sample_rate_hz, bandwidth_hz=bandwidth_hz, damping=0.7, integral_ratio=0.25, **sv)
     if move is None:
         move = Move(make_profile("s_curve", 0.49, 2.0, 40.0, 8000.0), head_xi=0.3, t_after=0.1)
     return DynamicSetup(g, drive, design, move, mismatch, options, band)

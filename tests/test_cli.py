@@ -21,6 +21,8 @@ import pytest
 from cli_support import assert_bad_input, edit_toml, run, strict_json
 
 from flexmotion.cli import main
+from flexmotion.errors import InputError
+from flexmotion.io.gantry_config import load_gantry
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gantry_chip_mounter.toml"
 FIGURE_PREFIXES = ("fig04", "fig05", "fig06", "fig08", "fig09", "fig11")
@@ -33,9 +35,8 @@ BOUND_KEYS = {"bandwidth_min", "head_error_min", "torque_max"}
 def dense_worst_head_error(beta, xi):
     """Worst head error of the example on a dense head-position grid (closed form)."""
     from flexmotion.gantry import closed_form as cf
-    from flexmotion.io.gantry_config import load_gantry_config
-    cfg = load_gantry_config(EXAMPLE)
-    g, req = cfg.gantry(), cfg.requirements_obj()
+    case = load_gantry(EXAMPLE)
+    g, req = case.gantry, case.requirements
     w_a, P_a = g.inertia_loads(req.acceleration)
     return float(np.max(cf.worst_head_error(xi, beta, req.sync_error_normal, w_a, P_a, g.length, g.EI)))
 
@@ -100,14 +101,27 @@ FILE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("sub", ["design", "error", "modes"])
 @pytest.mark.parametrize("edits, key, problem", FILE_CASES)
-def test_bad_value_in_file(tmp_path, capsys, sub, edits, key, problem):
+def test_bad_value_in_file(tmp_path, edits, key, problem):
+    """Against the loader: one line, the key right after the file name, as "FILE: key: problem"
+    (or "FILE: key.<index>: ...")."""
+    cfg = write_example(tmp_path, **edits)
+    with pytest.raises(InputError) as exc:
+        load_gantry(cfg)
+    line = str(exc.value)
+    assert "\n" not in line
+    assert re.match(rf"{re.escape(str(cfg))}: {re.escape(key)}(\.\d+)?: ", line), line
+    assert problem in line, line
+
+
+@pytest.mark.parametrize("sub", ["design", "error", "modes"])
+@pytest.mark.parametrize("edits, key, problem", [FILE_CASES[0], FILE_CASES[5], FILE_CASES[13]])
+def test_bad_value_in_file_from_the_command_line(tmp_path, capsys, sub, edits, key, problem):
+    """The loader's error mapped to the command line's standard by every command."""
     cfg = write_example(tmp_path, **edits)
     out_dir = tmp_path / "out"
     rc, out, err = run(argv_for(sub, cfg, out_dir), capsys)
     assert_bad_input(rc, out, err, names=key, problem=problem, out_dir=out_dir)
-    # the key comes right after the file name, as "FILE: key: problem" (or "FILE: key.<index>: ...")
     assert re.match(rf"flexmotion: error: {re.escape(str(cfg))}: {re.escape(key)}(\.\d+)?: ", err), err
 
 
@@ -173,7 +187,8 @@ def test_bad_beta_option(capsys, sub, value, problem):
 
 
 @pytest.mark.parametrize("argv, names", [
-    pytest.param(["gantry", "error", EXAMPLE, "--beta", "1", "--positions", "1"], "--positions", id="error-positions-1"),
+    pytest.param(["gantry", "error", EXAMPLE, "--beta", "1", "--positions", "1"], "--positions",
+                 id="error-positions-1"),
     pytest.param(["gantry", "modes", EXAMPLE, "--positions", "0"], "--positions", id="modes-positions-0"),
     pytest.param(["gantry", "modes", EXAMPLE, "--positions", "x"], "--positions", id="modes-positions-not-int"),
     pytest.param(["gantry", "error", EXAMPLE], "--beta", id="error-without-beta"),
@@ -226,6 +241,7 @@ def design_run(tmp_path_factory):
     return rc, so.getvalue(), se.getvalue(), out_dir
 
 
+@pytest.mark.slow
 def test_design_exit_status_and_files(design_run):
     rc, out, err, out_dir = design_run
     assert rc == 0, err
@@ -238,8 +254,12 @@ def test_design_exit_status_and_files(design_run):
     for p in pngs:
         assert p.read_bytes()[:8] == PNG_SIGNATURE, p.name
     assert not list(out_dir.parent.glob(".out.*")), "temporary folder left beside --out"
+    # every file is counted, the figures among them
+    assert f"wrote {len(list(out_dir.iterdir()))} files to {out_dir}: design.json, report.md, run.json and " \
+           f"{len(pngs)} figures" in out
 
 
+@pytest.mark.slow
 def test_design_json_is_strict_with_bounds(design_run):
     out_dir = design_run[3]
     data = strict_json((out_dir / "design.json").read_text(encoding="utf-8"))
@@ -261,6 +281,7 @@ def test_design_json_is_strict_with_bounds(design_run):
     assert "settling" not in data["design_point"] and "settling_bound" not in data
 
 
+@pytest.mark.slow
 def test_design_static_bounds_closed_form_equal_fe(design_run):
     """Head error and torque are statics, where closed forms and FE are both exact: two
     independent methods must give the same bounds."""
@@ -271,6 +292,7 @@ def test_design_static_bounds_closed_form_equal_fe(design_run):
         assert fe[k] == pytest.approx(cf[k], rel=1e-7), k
 
 
+@pytest.mark.slow
 def test_design_stdout_has_table(design_run):
     rc, out, err, out_dir = design_run
     lines = out.splitlines()
@@ -280,9 +302,10 @@ def test_design_stdout_has_table(design_run):
     rows = {ln.split()[0]: ln for ln in lines[head + 2: head + 5]}
     assert set(rows) == BOUND_KEYS
     assert lines[head + 5].startswith("feasible beta")
-    assert str(out_dir / "design.json") in out
+    assert f"wrote 10 files to {out_dir}: design.json, " in out
 
 
+@pytest.mark.slow
 def test_design_report_shows_every_figure(design_run):
     out_dir = design_run[3]
     report = (out_dir / "report.md").read_text(encoding="utf-8")
@@ -314,6 +337,7 @@ def test_design_twice_into_same_out_overwrites(design_run, tmp_path, capsys):
     assert not list(tmp_path.glob(".out.*")), "temporary folder left beside --out"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edits", [
     pytest.param(dict(remove=["requirements.torque_limit"]), id="missing-key"),
     pytest.param(dict(set={"beam.length": "-1.2"}), id="negative-length"),
@@ -332,20 +356,20 @@ def test_bad_run_keeps_previous_good_output(design_run, tmp_path, capsys, edits)
 def test_failure_while_writing_keeps_previous_output(design_run, tmp_path, capsys, monkeypatch):
     """All or nothing: a run that fails after design.json and some figures were written leaves
     the old folder exactly as it was, and no temporary folder."""
-    from flexmotion.io import gantry_report
+    from flexmotion.plots import gantry as gantry_plots
     out_dir = _copy_of_good_output(design_run, tmp_path)
     before = snapshot(out_dir)
-    real = gantry_report._figures
+    real = gantry_plots.design_figure_builders
 
     def failing(study):
         figs = dict(real(study))
 
         def boom():
             raise RuntimeError("disk full (simulated)")
-        figs["fig11_head_error.png"] = boom
+        figs["fig11_head_error"] = boom
         return figs
 
-    monkeypatch.setattr(gantry_report, "_figures", failing)
+    monkeypatch.setattr(gantry_plots, "design_figure_builders", failing)
     cfg = write_example(tmp_path, set={"title": '"never written"'}, **FAST)
     try:
         rc = main(["gantry", "design", str(cfg), "--out", str(out_dir), "--quiet"])

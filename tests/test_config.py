@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from flexmotion.io.errors import InputError
-from flexmotion.io.gantry_config import load_gantry_config, parse_gantry_config
+from flexmotion.io.gantry_config import load_gantry, load_gantry_config, parse_gantry_config
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gantry_chip_mounter.toml"
 E_STEEL, RHO_STEEL = 210e9, 7850.0
@@ -307,3 +307,31 @@ def test_describe_keeps_indices_it_cannot_place_in_the_data():
     err = {"type": "greater_than_equal", "loc": ("w", 0), "msg": "x", "input": -1.0, "ctx": {"ge": 1e-10}}
     assert describe(err) == "w.1: Input should be greater than or equal to 1e-10 (got -1.0)"
     assert describe(err, {"w": -1.0}) == "w: Input should be greater than or equal to 1e-10 (got -1.0)"
+
+
+# --- the loader: translation errors on one line, naming the file ---------------------------------
+
+@pytest.mark.parametrize("section", [
+    pytest.param('{ shape = "box", b = 0.1, h = 0.1, t = 0.06 }', id="box-wall-too-thick"),
+    pytest.param('{ shape = "tube", D = 0.1, t = 0.06 }', id="tube-wall-over-radius"),
+])
+def test_the_loader_reports_what_the_translation_finds(tmp_path, section):
+    """load_gantry builds every domain object: a section the schema accepts but the geometry
+    refuses is an InputError from the loader itself, "FILE: beam.section: ..."."""
+    text = EXAMPLE.read_text(encoding="utf-8").replace(
+        "EI = 714381.8640368738\nmass_per_length = 29.52480002166973\n",
+        f"section = {section}\nmaterial = {{ E = 70e9, rho = 2700 }}\n")
+    path = tmp_path / "cfg.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError) as exc:
+        load_gantry(path)
+    assert message(exc).startswith(f"{path}: beam.section: "), message(exc)
+
+
+def test_the_loader_gives_the_domain_objects_of_the_schema():
+    cfg = load_gantry_config(EXAMPLE)
+    case = load_gantry(EXAMPLE)
+    assert case.gantry == cfg.gantry() and case.requirements == cfg.requirements_obj()
+    assert case.analysis.betas == tuple(cfg.analysis.betas) and case.analysis.fe_elements == cfg.analysis.fe_elements
+    assert case.dynamics == cfg.dynamic_setup() and case.beta == cfg.dynamics.beta
+    assert case.inputs == cfg.model_dump() and case.title == cfg.title

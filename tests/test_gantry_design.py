@@ -16,6 +16,7 @@ from flexmotion.gantry.design import REFINE_XATOL, ClosedFormMethod, FEMethod, R
 from flexmotion.gantry.study import evaluate, midspan_head_error_bound
 from flexmotion.gantry.system import Gantry
 from flexmotion.io.gantry_config import load_gantry_config
+from flexmotion.io.gantry_output import advice_lines, conflict_lines
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gantry_chip_mounter.toml"
 PAPER_REQ = Requirements(bandwidth_hz=170.0, head_error_limit=60e-6, sync_error_normal=40e-6,
@@ -102,9 +103,13 @@ def test_conflict_reports_what_would_open_the_window(example):
     tight = dataclasses.replace(req, head_error_limit=50e-6)
     w = design_window(ClosedFormMethod(g), tight)
     assert w.feasible is None
-    assert any("head_error_min" in c and "torque_max" in c for c in w.conflicts)
+    assert any(c.kind == "crossing" and c.bound == "head_error_min" and c.other == "torque_max" for c in w.conflicts)
+    assert any("head_error_min" in c and "torque_max" in c for c in conflict_lines(w))
     # the advised abnormal mismatch, fed back in, puts the torque bound on the lower bound
-    text = next(a for a in w.advice if "mismatch" in a)
+    remedy = next(r for r in w.remedies if r.bound == "head_error_min")
+    w_exact = design_window(ClosedFormMethod(g), dataclasses.replace(tight, mismatch_abnormal=remedy.max_mismatch))
+    assert w_exact.bounds["torque_max"].value == pytest.approx(remedy.beta, rel=1e-6)
+    text = next(a for a in advice_lines(w) if "mismatch" in a)
     advised = float(re.search(r"below ([0-9.eE+-]+) um", text).group(1)) * 1e-6
     w2 = design_window(ClosedFormMethod(g), dataclasses.replace(tight, mismatch_abnormal=advised))
     # (the advice is printed to 4 figures, rounded to the safe side: a slightly wider window)
@@ -116,7 +121,8 @@ def test_unattainable_and_unbounded_requirements(example):
     g, req = example
     w = design_window(ClosedFormMethod(g), dataclasses.replace(req, bandwidth_hz=300.0))
     assert w.bounds["bandwidth_min"].value is None and w.feasible is None
-    assert any("bandwidth_min" in c for c in w.conflicts)
+    assert [c.kind for c in w.conflicts] == ["unattainable"] and w.conflicts[0].bound == "bandwidth_min"
+    assert any("bandwidth_min" in c for c in conflict_lines(w))
     w = design_window(ClosedFormMethod(g), dataclasses.replace(req, torque_limit=1e6, bandwidth_hz=50.0,
                                                                head_error_limit=1e-3))
     assert w.bounds["torque_max"].value == math.inf

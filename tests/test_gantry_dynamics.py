@@ -36,7 +36,7 @@ from flexmotion.gantry.dynamics import (
     Mismatch,
     Move,
     Preparation,
-    _loops,
+    closed_loops,
     loop_modes,
     simulate,
 )
@@ -126,8 +126,10 @@ def test_encoder_offset_gives_a_steady_mismatch_and_the_eq16_moment(gantry):
         assert h["sync_error_m"][k] == pytest.approx(-delta, abs=ROUND_OFF)
         assert h["joint_moment1_Nm"][k] == pytest.approx(-Md, abs=per_m * ROUND_OFF)
         assert h["joint_moment2_Nm"][k] == pytest.approx(Md, abs=per_m * ROUND_OFF)
-        assert h["joint_force1_N"][k] == pytest.approx(-2 * Md / gantry.length, abs=2 * per_m * ROUND_OFF / gantry.length)
-        assert h["head_error_m"][k] == pytest.approx(cf.head_error(XI, beta, 0.0, -delta, 0, 0, gantry.length, gantry.EI),
+        assert h["joint_force1_N"][k] == pytest.approx(-2 * Md / gantry.length,
+                                                       abs=2 * per_m * ROUND_OFF / gantry.length)
+        assert h["head_error_m"][k] == pytest.approx(cf.head_error(XI, beta, 0.0, -delta, 0, 0, gantry.length,
+                                                                   gantry.EI),
                                                      abs=ROUND_OFF)
     # before the move nothing moves: the integrators hold the equilibrium exactly
     early = slice(0, at(res, 0.009))
@@ -285,7 +287,7 @@ def test_rigid_axes_have_the_designed_poles():
         servo = ServoDesign((gains, gains), 1e6, "cross_coupled" if kc else "independent", kc, 0.0, 0)
         from flexmotion.gantry.dynamics import DynamicSetup
         setup = DynamicSetup(g, drive, servo, move, options=DynamicsOptions(n_elements=2, damping_ratio=0.0))
-        loops, _ = _loops(Preparation(setup), 0.0)
+        loops, _ = closed_loops(Preparation(setup), 0.0)
         modes = loop_modes(loops[0], 1e-6, max_damping=0.99)
         expected = []
         for scale in (1.0, 1.0 + 2 * kc):

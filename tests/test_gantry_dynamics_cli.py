@@ -10,11 +10,12 @@ import tomllib
 
 import numpy as np
 import pytest
-from cli_support import assert_bad_input, edit_toml, run, strict_json
+from cli_support import assert_bad_input, edit_toml, named, run, strict_json
 from gantry_dynamics_support import EXAMPLE, LINEAR_EXAMPLE
 
 from flexmotion.cli import main
-from flexmotion.io.gantry_config import load_gantry_config
+from flexmotion.errors import InputError
+from flexmotion.io.gantry_config import load_gantry, load_gantry_config
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SUMMARY_KEYS = ("peak_head_error_m", "settling_time_s", "peak_joint_moment_Nm", "peak_sync_error_m")
@@ -53,7 +54,8 @@ def test_simulate_writes_the_files(simulate_run):
         assert (folder / name).is_file(), name
     for name in ("time_histories.png", "settling.png"):
         assert (folder / name).read_bytes()[:8] == PNG
-    assert "settling time into +-5 um" in out and str(folder / "timeseries.csv") in out
+    assert "settling time into +-5 um" in out
+    assert f"wrote 5 files to {folder}: timeseries.csv, summary.json, run.json, time_histories.png and settling.png" in out
     assert not list(folder.parent.glob(".out.*"))
 
 
@@ -131,7 +133,8 @@ def test_simulate_moving_head_and_schemes(tmp_path, capsys, simulate_run):
         sync[name] = s["peak_sync_error_m"]
         if name == "moving-head":
             _, data = read_csv(out / "timeseries.csv")
-            assert s["n_head_positions"] > 10 and np.ptp(data[:, 2]) == pytest.approx(0.4 * 1.2105003285994373, rel=1e-9)
+            assert s["n_head_positions"] > 10
+            assert np.ptp(data[:, 2]) == pytest.approx(0.4 * 1.2105003285994373, rel=1e-9)
     # cross-coupling shrinks the synchronous error of the mismatched axes (independent: the example)
     independent = strict_json((simulate_run[3] / "summary.json").read_text(encoding="utf-8"))["peak_sync_error_m"]
     assert sync["cross-coupled"] < independent
@@ -154,7 +157,7 @@ def test_sweep_writes_rows_with_a_progress_bar(tmp_path, capsys):
     k = {h: i for i, h in enumerate(header)}
     assert np.all(np.diff(data[:, k["peak_head_error_m"]]) < 0)
     assert np.all(np.diff(data[:, k["peak_joint_moment_Nm"]]) > 0)
-    assert f"wrote {out / 'sweep.csv'}" in so
+    assert f"wrote 4 files to {out}: sweep.csv, sweep.json, run.json and sweep.png (3 moves in " in so
 
 
 def test_sweep_marks_unstable_betas_and_goes_on(tmp_path, capsys):
@@ -176,8 +179,8 @@ def test_sweep_marks_unstable_betas_and_goes_on(tmp_path, capsys):
 
 def test_settling_criterion_counts_an_unstable_beta_as_not_settling(tmp_path):
     from flexmotion.gantry.sweep import SettlingCriterion
-    cfg = load_gantry_config(example(tmp_path, set={"drive.feedback": '"scale"'}))
-    crit = SettlingCriterion(cfg.dynamic_setup())
+    case = load_gantry(example(tmp_path, set={"drive.feedback": '"scale"'}))
+    crit = SettlingCriterion(case.dynamics)
     assert crit(0.95) == float("inf") and "unstable" in crit.notes[0]
 
 
@@ -217,15 +220,16 @@ def test_design_reports_the_settling_bound(settling_design):
     assert (out / "settling_bound.png").read_bytes()[:8] == PNG
 
 
+@pytest.mark.slow
 def test_the_settling_bound_separates_the_moves(settling_design):
     """Simulated just below the bound the move takes longer than the limit; at and above it, not."""
     from flexmotion.gantry.sweep import SettlingCriterion
     out, cfg_path = settling_design[3], settling_design[4]
     data = strict_json((out / "design.json").read_text(encoding="utf-8"))
     beta = data["beta_bounds"]["settling_min"]
-    cfg = load_gantry_config(cfg_path)
-    limit = cfg.requirements.settling_time_limit
-    crit = SettlingCriterion(cfg.dynamic_setup())
+    case = load_gantry(cfg_path)
+    limit = case.requirements.settling_time_limit
+    crit = SettlingCriterion(case.dynamics)
     t = beta / (1 + beta)
     below, above = (lambda u: u / (1 - u))(t - 1e-4), (lambda u: u / (1 - u))(t + 1e-4)
     assert crit(below) > limit
@@ -288,13 +292,15 @@ BAD = [
     (dict(set={"move.head_position": "1.2"}), "move.head_position", "less than or equal to 1"),
     (dict(set={"head.travel": "[0.4, 0.9]"}), "move.head_position", "outside head.travel"),
     (dict(remove=["move.head_position"]), ("move", "head_position"), "head_position (or a [move.x] table) is required"),
-    (dict(append="\n[move.x]\nprofile = \"cycloidal\"\nstart = 0.2\nend = 0.6\nmax_velocity = 1.0\nmax_acceleration = 10.0\n"),
+    (dict(append="\n[move.x]\nprofile = \"cycloidal\"\nstart = 0.2\nend = 0.6\nmax_velocity = 1.0\nmax_acceleration = "
+                 "10.0\n"),
      ("move", "head_position"), "not both"),
     (dict(remove=["move.head_position"], append="\n[move.x]\nprofile = \"cycloidal\"\nstart = 0.5\nend = 0.5\n"
                                                  "max_velocity = 1.0\nmax_acceleration = 10.0\n"),
      ("move.x", "start"), "start and end must differ"),
     (dict(remove=["move.head_position"], set={"head.travel": "[0.0, 0.8]"},
-          append="\n[move.x]\nprofile = \"cycloidal\"\nstart = 0.2\nend = 0.9\nmax_velocity = 1.0\nmax_acceleration = 10.0\n"),
+          append="\n[move.x]\nprofile = \"cycloidal\"\nstart = 0.2\nend = 0.9\nmax_velocity = 1.0\nmax_acceleration = "
+                 "10.0\n"),
      "move.x.end", "outside head.travel"),
     (dict(set={"move.t_after": "0.0"}), "move.t_after", "greater than 0"),
     (dict(set={"dynamics.n_elements": "1"}), "dynamics.n_elements", "greater than or equal to 2"),
@@ -319,8 +325,28 @@ def _ids():
     return [f"{i:02d}-{(k if isinstance(k, str) else k[0])}" for i, (_, k, _) in enumerate(BAD)]
 
 
+def _simulate_case(path):
+    """The file loaded and its simulation setup asked for, as ``gantry simulate`` does."""
+    return load_gantry(path).require_dynamics("gantry simulate")
+
+
 @pytest.mark.parametrize("edits, key, problem", BAD, ids=_ids())
-def test_bad_input_in_the_file(tmp_path, capsys, edits, key, problem):
+def test_bad_input_in_the_file(tmp_path, edits, key, problem):
+    """Against the loader: one line, naming the file and the key, and the problem."""
+    cfg = example(tmp_path, **edits)
+    with pytest.raises(InputError) as exc:
+        _simulate_case(cfg)
+    line = str(exc.value)
+    assert "\n" not in line and line.startswith(f"{cfg}: "), line
+    names = (key,) if isinstance(key, str) else key
+    assert any(named(n, line) for n in names), (names, line)
+    assert problem in line, line
+
+
+@pytest.mark.parametrize("edits, key, problem", [BAD[0], BAD[13], BAD[-3]], ids=["drive", "servo", "no-servo"])
+def test_bad_input_in_the_file_from_the_command_line(tmp_path, capsys, edits, key, problem):
+    """The mapping of the loader's errors to the command's standard: exit 2, one line, nothing
+    written."""
     cfg = example(tmp_path, **edits)
     out = tmp_path / "out"
     rc, so, se = run(["gantry", "simulate", cfg, "--out", out], capsys)

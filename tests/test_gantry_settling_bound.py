@@ -10,6 +10,7 @@ from gantry_dynamics_support import EXAMPLE
 
 from flexmotion.gantry.design import ClosedFormMethod, design_window, settling_bound
 from flexmotion.io.gantry_config import load_gantry_config
+from flexmotion.io.gantry_output import advice_lines, conflict_lines
 
 LIMIT = 5e-3
 
@@ -56,8 +57,11 @@ def test_the_settling_bound_enters_the_window(example):
     fun = lambda beta: 10e-3 / (1 + beta / 1.2)                    # 5 ms at beta = 1.2
     w = design_window(method, req, {"settling_min": settling_bound(fun, req)}, fun)
     assert w.feasible is None
-    assert any("settling_min" in c and "torque_max" in c for c in w.conflicts)
-    assert any("settling time of" in a and "at beta = 1" in a for a in w.advice)
+    assert any(c.kind == "crossing" and c.bound == "settling_min" for c in w.conflicts)
+    remedy = next(r for r in w.remedies if r.bound == "settling_min")
+    assert remedy.accept == pytest.approx(fun(remedy.upper_beta), rel=1e-15)
+    assert any("settling_min" in c and "torque_max" in c for c in conflict_lines(w))
+    assert any("settling time of" in a and "at beta = 1" in a for a in advice_lines(w))
 
 
 def test_without_the_requirement_there_is_no_bound(example):

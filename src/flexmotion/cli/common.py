@@ -13,19 +13,9 @@ from ..io.writers import check_destination
 
 
 def parse_beta(text: str, name: str = "--beta") -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(f"{name}: not a number ({text!r})") from None
-    if math.isnan(v):
-        raise InputError(f"{name}: not a number ({text!r})")
-    if v < 0:
-        raise InputError(f"{name}: must be >= 0 (got {text!r})")
-    return v
-
-
-# head positions of a modes or error table: each is an FE solve per beta (about a millisecond)
-MAX_POSITIONS = 10_000
+    """An option's stiffness ratio β (gantry.system.checked_beta, with the option's name)."""
+    from ..gantry.system import checked_beta
+    return checked_beta(text, name)
 
 
 def check_count(value: int, name: str, lo: int, hi: int) -> None:
@@ -69,3 +59,14 @@ def positive_option(value, name: str) -> float | None:
 def progress_printer(quiet: bool, prefix: str = "... "):
     """A progress(message) callback that prints to stderr, or None when quiet."""
     return None if quiet else (lambda message: click.echo(f"{prefix}{message}", err=True))
+
+
+def wrote_line(folder: Path, paths: list[Path], extra: str = "") -> str:
+    """'wrote N files to FOLDER: a, b, run.json and K figures': every file but the figures by
+    name, and the figures by name when there are fewer than three, else by count."""
+    names = [p.name for p in paths]
+    figures = [n for n in names if n.endswith(".png")]
+    listed = [n for n in names if not n.endswith(".png")]
+    listed += figures if len(figures) < 3 else [f"{len(figures)} figures"]
+    text = listed[0] if len(listed) == 1 else ", ".join(listed[:-1]) + " and " + listed[-1]
+    return f"wrote {len(names)} files to {folder}: {text}{extra}"

@@ -24,6 +24,8 @@ from .design import ClosedFormMethod, Requirements
 from .fe import GantryBeam
 from .system import Gantry
 
+__all__ = ["BackedOutBeam", "back_out_beam"]
+
 
 @dataclass(frozen=True)
 class BackedOutBeam:

@@ -27,7 +27,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .closed_form import _ratio
+from .closed_form import stiffness_fraction
+
+__all__ = ["Carriage", "CarriageLoads", "DrivingForce", "SelfLockingWarning", "driving_force_case_i",
+           "driving_force_case_ii", "driving_force_difference", "friction_force", "roll_split",
+           "self_locking_denominators", "solve_driving_force"]
 
 
 class SelfLockingWarning(UserWarning):
@@ -167,6 +171,6 @@ def driving_force_difference(xi, beta, alpha, car: Carriage, length: float, P_g:
     """
     xi = np.asarray(xi, float)
     mu, d = car.mu, car.d
-    r = _ratio(beta)
+    r = stiffness_fraction(beta)
     bracket = 2 * alpha * r * (1 + mu * length / d) + mu * (2 + car.K_c * length)
     return d / (d - 2 * car.e * mu) * ((alpha + mu) + bracket * xi * (1 - xi)) * (1 - 2 * xi) * P_g

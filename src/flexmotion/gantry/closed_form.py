@@ -21,6 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["exact_frequency_ratio", "gravity_moments", "gravity_reactions", "harris_frequency_ratio", "head_error",
+           "head_position", "inertial_deflection", "inertial_deflection_printed", "inertial_joint_moments",
+           "inertial_reactions", "influence_functions", "joint_stiffness", "joint_torque", "mismatch_moment",
+           "natural_frequency", "rotational_error", "servo_mismatch", "spring_beam_eigenvalue", "stiffness_fraction",
+           "torsion_moment", "worst_head_error"]
+
 # Clamped–clamped and pinned–pinned eigenvalues λ_n (ω = λ² √(EI/(m l⁴))) are found by the
 # same bisection as every other β, so there is one source of truth for the frequency equation.
 _BISECTION_STEPS = 64
@@ -30,8 +36,10 @@ def _b(beta):
     return np.asarray(beta, dtype=float)
 
 
-def _ratio(beta):
-    """β/(1+β), with the β → ∞ limit 1."""
+def stiffness_fraction(beta):
+    """β/(1+β) [-], with the β → ∞ limit 1: the factor through which the joint stiffness enters
+    the influence functions (3)-(4), the inertial deflection, the rotational error and the
+    joint moments."""
     beta = _b(beta)
     with np.errstate(invalid="ignore"):
         return np.where(np.isinf(beta), 1.0, beta / (1.0 + beta))
@@ -123,7 +131,7 @@ def _deflection_terms(xi, beta, w_a, P_a, length, EI, head_power: int):
         inv13 = np.where(np.isinf(beta), 0.0, 1.0 / (1 + 3 * beta))
         r56 = np.where(np.isinf(beta), 1.0, (5 + 6 * beta) / (2 + 6 * beta))
     beam = w_a * length**4 / (24 * EI) * p * (inv13 + p)
-    head = P_a * length**3 / (3 * EI) * p**head_power * (1 - _ratio(beta) * (r56 - p))
+    head = P_a * length**3 / (3 * EI) * p**head_power * (1 - stiffness_fraction(beta) * (r56 - p))
     return -(beam + head)
 
 
@@ -152,7 +160,7 @@ def influence_functions(xi, beta):
         δ₁ = β/(1+β) {2ξ² − 3ξ − 1/β} ξ + 1 = 1 − ξ − β/(1+β)(3ξ² − 2ξ³ − ξ)
     """
     xi = np.asarray(xi, float)
-    d1 = 1 - xi - _ratio(beta) * (3 * xi**2 - 2 * xi**3 - xi)
+    d1 = 1 - xi - stiffness_fraction(beta) * (3 * xi**2 - 2 * xi**3 - xi)
     return d1, 1 - d1
 
 
@@ -179,7 +187,7 @@ def rotational_error(xi, beta, e1, e2, length: float):
     xi, beta = np.asarray(xi, float), _b(beta)
     with np.errstate(invalid="ignore"):
         inv = np.where(np.isinf(beta), 0.0, 1.0 / (1 + beta))
-    return (np.asarray(e2) - np.asarray(e1)) / length * (inv + _ratio(beta) * 6 * xi * (1 - xi))
+    return (np.asarray(e2) - np.asarray(e1)) / length * (inv + stiffness_fraction(beta) * 6 * xi * (1 - xi))
 
 
 def worst_head_error(xi, beta, sync_error: float, w_a: float, P_a: float, length: float, EI: float):
@@ -226,15 +234,15 @@ def inertial_joint_moments(xi, beta, w_a: float, P_a: float, length: float):
     base = c_beam * w_a * length**2 / 4
     p = (1 - xi) * xi * length * P_a
     # c_head·{1 + (1+3β)u} = c_head + [β/(1+β)] u, written so that β → ∞ is finite.
-    m1 = base + (c_head + _ratio(beta) * (1 - xi)) * p
-    m2 = base + (c_head + _ratio(beta) * xi) * p
+    m1 = base + (c_head + stiffness_fraction(beta) * (1 - xi)) * p
+    m2 = base + (c_head + stiffness_fraction(beta) * xi) * p
     return m1, m2
 
 
 def inertial_reactions(xi, beta, w_a: float, P_a: float, length: float):
     """Joint reactions (y) under the inertia loads, Eqs. (13)–(14) [N]."""
     xi = np.asarray(xi, float)
-    r = _ratio(beta)
+    r = stiffness_fraction(beta)
     base = w_a * length / 2
     r1 = base + (1 - r * (2 * xi - 1) * xi) * (1 - xi) * P_a
     r2 = base + (1 + r * (2 * xi - 1) * (1 - xi)) * xi * P_a
@@ -254,7 +262,7 @@ def servo_mismatch(g1, g2):
 def mismatch_moment(beta, delta_y, EI: float, length: float):
     """Joint moment (z) due to a servo mismatch δ_y = g₂ − g₁ [m], Eqs. (16)–(17) [N·m]:
     M_δy = EI β/(1+β) · 6 δ_y / l², the same at both joints."""
-    return EI * _ratio(beta) * 6 * np.asarray(delta_y, float) / length**2
+    return EI * stiffness_fraction(beta) * 6 * np.asarray(delta_y, float) / length**2
 
 
 def joint_torque(xi, beta, w_a: float, P_a: float, mismatch: float, EI: float, length: float):

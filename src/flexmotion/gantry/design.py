@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -29,6 +30,10 @@ from ..errors import SolverError
 from . import closed_form as cf
 from . import fe
 from .system import Gantry
+
+__all__ = ["REFINE_XATOL", "Bound", "ClosedFormMethod", "Conflict", "DesignMethod", "DesignWindow", "ExactRatioMethod",
+           "FEMethod", "Remedy", "Requirements", "SolverError", "beta_bounds", "clamped_with_head", "criterion_bound",
+           "design_window", "settling_bound", "worst_over_travel"]
 
 
 @dataclass(frozen=True)
@@ -50,10 +55,26 @@ class Requirements:
 REFINE_XATOL = 1e-10   # absolute tolerance in ξ of the refinement, times (1 + bracket width)
 
 
-def _worst_over_travel(fun, gantry: Gantry, maximize: bool, n_grid: int, vectorized: bool) -> tuple[float, float]:
-    """(value, ξ) of the max (or min) of fun(ξ) over the travel: a grid, then a bounded
-    refinement (Brent, ξ to ``REFINE_XATOL`` (1 + hi − lo)) between the best grid point's
-    neighbours lo and hi."""
+def worst_over_travel(fun, gantry: Gantry, maximize: bool, n_grid: int, vectorized: bool) -> tuple[float, float]:
+    """The worst value of a criterion over the head's travel.
+
+    A grid of ``n_grid`` head positions, then a bounded refinement (Brent, ξ to
+    ``REFINE_XATOL`` (1 + hi − lo)) between the best grid point's neighbours lo and hi.
+
+    Parameters
+    ----------
+    fun : callable
+        ξ → value; takes an array of ξ when ``vectorized``, one float otherwise.
+    gantry : Gantry
+        Gives the travel (fractions of the length).
+    maximize : bool
+        The maximum (head error, torque) or the minimum (a frequency).
+
+    Returns
+    -------
+    (value, xi) : tuple of float
+        The worst value and the head position ξ = f/l [-] where it is reached.
+    """
     grid = gantry.travel_grid(n_grid)
     vals = np.asarray(fun(grid) if vectorized else [fun(x) for x in grid], dtype=float)
     sign = -1.0 if maximize else 1.0
@@ -74,6 +95,39 @@ def clamped_with_head(g: Gantry, xi: float) -> BeamModel:
     if 0.0 < xi < 1.0 and g.head_mass:
         model.point_mass(xi * g.length, g.head_mass)
     return model
+
+
+@runtime_checkable
+class DesignMethod(Protocol):
+    """What the design procedure asks of a method (Fig. 10): each criterion at a stiffness
+    ratio β, worst over the head's travel. :class:`ClosedFormMethod`, :class:`ExactRatioMethod`,
+    :class:`FEMethod` and ``flexmotion.gantry.study.PrintedEq2Method`` satisfy it, so the
+    methods run side by side on the same gantry.
+
+    Attributes
+    ----------
+    name : str
+        The method's key in a study's windows ("closed_form", "fe", ...).
+    gantry : Gantry
+    bound_grid : int
+        β samples of each bound search before the crossings are refined.
+    """
+
+    name: str
+    gantry: Gantry
+    bound_grid: int
+
+    def fundamental_hz(self, beta: float) -> float:
+        """The fundamental frequency [Hz], head at its worst position (Sec. 3, Eq. (1))."""
+        ...
+
+    def head_error(self, beta: float, req: Requirements) -> float:
+        """The worst head position error [m] (Sec. 4, Eq. (5))."""
+        ...
+
+    def joint_torque(self, beta: float, req: Requirements) -> float:
+        """The worst joint torque [N m] at the abnormal mismatch (Eqs. (11)-(12) with (16))."""
+        ...
 
 
 class ClosedFormMethod:
@@ -99,7 +153,7 @@ class ClosedFormMethod:
             def f1(xi):
                 return float(exact_frequencies(clamped_with_head(g, xi), 1)[0])
 
-            self._f0 = _worst_over_travel(f1, g, maximize=False, n_grid=21, vectorized=False)[0]
+            self._f0 = worst_over_travel(f1, g, maximize=False, n_grid=21, vectorized=False)[0]
         return self._f0
 
     def fundamental_hz(self, beta: float) -> float:
@@ -109,13 +163,13 @@ class ClosedFormMethod:
         g = self.gantry
         w_a, P_a = g.inertia_loads(req.acceleration)
         fun = lambda xi: cf.worst_head_error(xi, beta, req.sync_error_normal, w_a, P_a, g.length, g.EI)
-        return _worst_over_travel(fun, g, True, self.n_grid, True)[0]
+        return worst_over_travel(fun, g, True, self.n_grid, True)[0]
 
     def joint_torque(self, beta: float, req: Requirements) -> float:
         g = self.gantry
         w_a, P_a = g.inertia_loads(req.acceleration)
         fun = lambda xi: cf.joint_torque(xi, beta, w_a, P_a, req.mismatch_abnormal, g.EI, g.length)
-        return _worst_over_travel(fun, g, True, self.n_grid, True)[0]
+        return worst_over_travel(fun, g, True, self.n_grid, True)[0]
 
 
 class ExactRatioMethod(ClosedFormMethod):
@@ -143,13 +197,13 @@ class FEMethod:
     def fundamental_hz(self, beta: float) -> float:
         g = self.gantry
         fun = lambda xi: float(fe.frequencies(g.beam, beta, g.head_mass, xi, 1, self.modal_elements)[0])
-        return _worst_over_travel(fun, g, False, self.n_grid_modal, False)[0]
+        return worst_over_travel(fun, g, False, self.n_grid_modal, False)[0]
 
     def head_error(self, beta: float, req: Requirements) -> float:
         g = self.gantry
         w_a, P_a = g.inertia_loads(req.acceleration)
         fun = lambda xi: fe.worst_head_error(g.beam, beta, xi, req.sync_error_normal, w_a, P_a)
-        return _worst_over_travel(fun, g, True, self.n_grid, False)[0]
+        return worst_over_travel(fun, g, True, self.n_grid, False)[0]
 
     def joint_torque(self, beta: float, req: Requirements) -> float:
         g = self.gantry
@@ -160,23 +214,13 @@ class FEMethod:
             return max(max(abs(m) for m in fe.joint_moments(g.beam, beta, xi, w_a, P_a, 0.0, s))
                        for s in (dm, -dm))
 
-        return _worst_over_travel(fun, g, True, self.n_grid, False)[0]
+        return worst_over_travel(fun, g, True, self.n_grid, False)[0]
 
 
 # --- bounds --------------------------------------------------------------------------------
 
-def _round_safe(x: float, up: bool, digits: int = 4) -> float:
-    """x to ``digits`` significant figures, rounded in the safe direction for advice."""
-    if x == 0 or not math.isfinite(x):
-        return x
-    scale = 10 ** (digits - 1 - math.floor(math.log10(abs(x))))
-    return (math.ceil if up else math.floor)(x * scale) / scale
-
-
 def _t_to_beta(t: float) -> float:
     return math.inf if t >= 1.0 else t / (1.0 - t)
-
-
 
 
 Interval = tuple[float, float]
@@ -233,18 +277,19 @@ class Bound:
                 "residual": self.residual}
 
 
-def _bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: float = 1e-12,
-           above: bool | None = None, bisect: bool = False) -> Bound:
-    """The set of β meeting fun(β) >= limit (``above``; default for the bandwidth) or
-    fun(β) <= limit (head error, torque), from a grid in t = β/(1+β) ∈ [0, 1] refined by
+def criterion_bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: float = 1e-12,
+                    above: bool | None = None, bisect: bool = False) -> Bound:
+    """The bound one requirement puts on β: the set of β meeting fun(β) >= limit (``above``;
+    default for the bandwidth) or fun(β) <= limit (head error, torque), from a grid in t = β/(1+β) ∈ [0, 1] refined by
     Brent's method at every crossing, so a criterion not monotone in β is still handled.
     Brent's method stops at the relative precision of t (4 eps): an absolute tolerance would
     round a crossing at a tiny β (t ≈ β, a stiff short beam's torque bound) to β = 0.
 
     ``bisect``: for a criterion that may jump (a settling time: the last exit from the band
     moves from one peak to another), refine each crossing by bisection on "meets the
-    requirement" to ``xtol`` in t instead (``xtol`` is used by the bisection only); the residual is then the jump across the crossing
-    when there is one, and is reported, not treated as a failure. fun may return inf."""
+    requirement" to ``xtol`` in t instead (``xtol`` is used by the bisection only); the
+    residual is then the jump across the crossing when there is one, and is reported, not
+    treated as a failure. fun may return inf."""
     above = name.startswith("bandwidth") if above is None else above
     cache: dict[float, float] = {}
 
@@ -281,7 +326,7 @@ def _bound(name, kind, requirement, unit, fun, limit, n_grid: int = 33, xtol: fl
         res = abs(g(t))
         if not info.converged or res > 1e-6 * abs(limit):
             raise SolverError(f"{name}: root search {info.flag} after {info.iterations} iterations, "
-                              f"residual {res:.3g} {unit}")
+                              f"residual {res:.3g} {unit}", status=info.flag, residual=res)
         crossings.append(t)
         worst = max(worst, res)
     edges = ([0.0] if ok[0] else []) + crossings + ([1.0] if ok[-1] else [])
@@ -303,49 +348,87 @@ def settling_bound(settling_time, req: Requirements, n_grid: int = 17, xtol: flo
     """The settling-time bound: the β for which the simulated move settles into ±settling_band
     within settling_time_limit. ``settling_time(β)`` [s] returns inf when the move does not
     settle. Found on a grid of ``n_grid`` points in t = β/(1+β) and refined by bisection to
-    ``xtol`` in t (a settling time can jump with β, see :func:`_bound`)."""
+    ``xtol`` in t (a settling time can jump with β, see :func:`criterion_bound`)."""
     if req.settling_time_limit is None:
         raise ValueError("the requirements have no settling_time_limit")
-    return _bound("settling_min", "lower",
-                  f"settling into +-{req.settling_band * 1e6:g} um within {req.settling_time_limit * 1e3:g} ms "
-                  "after the move (simulated)", "s", settling_time, req.settling_time_limit,
-                  n_grid=n_grid, xtol=xtol, above=False, bisect=True)
+    return criterion_bound("settling_min", "lower",
+                           f"settling into +-{req.settling_band * 1e6:g} um within "
+                           f"{req.settling_time_limit * 1e3:g} ms after the move (simulated)", "s",
+                           settling_time, req.settling_time_limit,
+                           n_grid=n_grid, xtol=xtol, above=False, bisect=True)
 
 
-def beta_bounds(method, req: Requirements) -> dict[str, Bound]:
+def beta_bounds(method: DesignMethod, req: Requirements) -> dict[str, Bound]:
     """The three bounds of Fig. 10 with one method."""
     n = method.bound_grid
     return {
-        "bandwidth_min": _bound("bandwidth_min", "lower",
-                                f"fundamental frequency >= {req.bandwidth_hz:g} Hz", "Hz",
-                                method.fundamental_hz, req.bandwidth_hz, n_grid=n),
-        "head_error_min": _bound("head_error_min", "lower",
-                                 f"head error <= {req.head_error_limit * 1e6:g} um at "
-                                 f"{req.sync_error_normal * 1e6:g} um synchronous error and "
-                                 f"{req.acceleration:g} m/s^2", "m",
-                                 lambda b: method.head_error(b, req), req.head_error_limit, n_grid=n),
-        "torque_max": _bound("torque_max", "upper",
-                             f"joint torque <= {req.torque_limit:g} N*m at "
-                             f"{req.mismatch_abnormal * 1e6:g} um abnormal mismatch", "N*m",
-                             lambda b: method.joint_torque(b, req), req.torque_limit, n_grid=n),
+        "bandwidth_min": criterion_bound("bandwidth_min", "lower",
+                                         f"fundamental frequency >= {req.bandwidth_hz:g} Hz", "Hz",
+                                         method.fundamental_hz, req.bandwidth_hz, n_grid=n),
+        "head_error_min": criterion_bound("head_error_min", "lower",
+                                          f"head error <= {req.head_error_limit * 1e6:g} um at "
+                                          f"{req.sync_error_normal * 1e6:g} um synchronous error and "
+                                          f"{req.acceleration:g} m/s^2", "m",
+                                          lambda b: method.head_error(b, req), req.head_error_limit, n_grid=n),
+        "torque_max": criterion_bound("torque_max", "upper",
+                                      f"joint torque <= {req.torque_limit:g} N*m at "
+                                      f"{req.mismatch_abnormal * 1e6:g} um abnormal mismatch", "N*m",
+                                      lambda b: method.joint_torque(b, req), req.torque_limit, n_grid=n),
     }
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Why a window is empty. ``kind`` is 'unattainable' (no β meets ``bound``), 'crossing'
+    (the lower bound ``bound`` needs β >= ``lower`` where ``other``, the torque bound, allows
+    only β <= ``upper``) or 'no_overlap' (every bound is attainable, their admissible sets do
+    not meet). The numbers behind each are in the window's bounds."""
+
+    kind: str
+    bound: str | None = None
+    other: str | None = None
+    lower: float | None = None
+    upper: float | None = None
+
+
+@dataclass(frozen=True)
+class Remedy:
+    """What would admit the β a conflicting lower bound needs (``beta``), with the torque bound
+    at ``upper_beta``: the torque limit it needs [N m]; the abnormal mismatch [m] that would
+    keep the torque within the limit at ``beta`` (None when the inertial part alone exceeds the
+    limit; Eq. (16) is linear in the mismatch); and the bound's own criterion at ``upper_beta``
+    (``accept``, in the bound's unit: Hz, m or s, inf for a move that does not settle; None
+    when it is not known)."""
+
+    bound: str
+    beta: float
+    upper_beta: float
+    torque_needed: float
+    max_mismatch: float | None
+    accept: float | None
 
 
 @dataclass
 class DesignWindow:
     """The feasible β window of one method, which requirement sets each end, and, when empty,
-    the conflicts and what would open the window. ``feasible`` is the lowest admissible
-    interval; ``intervals`` all of them (more than one only for non-monotone criteria)."""
+    the conflicts (:class:`Conflict`) and the numbers of what would open the window
+    (:class:`Remedy`). ``feasible`` is the lowest admissible interval; ``intervals`` all of
+    them (more than one only for non-monotone criteria). The text for a reader is written by
+    :mod:`flexmotion.io.gantry_output`."""
 
     method: str
     bounds: dict[str, Bound]
     feasible: tuple[float, float] | None
     lower_set_by: str | None
     upper_set_by: str | None
-    conflicts: list[str] = field(default_factory=list)
-    advice: list[str] = field(default_factory=list)
+    conflicts: list[Conflict] = field(default_factory=list)
+    remedies: list[Remedy] = field(default_factory=list)
     intervals: list[Interval] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
+
+    @property
+    def non_monotone(self) -> list[str]:
+        """The bounds whose admissible set is not the one interval the paper assumes."""
+        return [name for name, b in self.bounds.items() if not b.monotone]
 
 
 def _set_by(bounds: dict[str, Bound], value: float, end: int) -> str | None:
@@ -356,73 +439,58 @@ def _set_by(bounds: dict[str, Bound], value: float, end: int) -> str | None:
     return next((name for name, b in bounds.items() if any(iv[end] == value for iv in b.intervals)), None)
 
 
-def design_window(method, req: Requirements, extra_bounds: dict[str, Bound] | None = None,
+def design_window(method: DesignMethod, req: Requirements, extra_bounds: dict[str, Bound] | None = None,
                   settling_time=None) -> DesignWindow:
-    """Fig. 10 with one method: the admissible sets of the three requirements (and of any
-    ``extra_bounds``, such as :func:`settling_bound`) and their intersection, or the conflicts
-    and what would widen the window. ``settling_time(β)`` [s], if given, is used for advice on
-    a settling bound that conflicts."""
+    """Fig. 10 with one method: the admissible β of each requirement and their intersection.
+
+    Parameters
+    ----------
+    method : DesignMethod
+        The closed forms, the FE model, ...
+    req : Requirements
+    extra_bounds : dict of Bound, optional
+        Bounds found outside the method, such as :func:`settling_bound`.
+    settling_time : callable, optional
+        β → settling time [s] of the simulated move, for the remedy of a settling bound that
+        conflicts.
+
+    Returns
+    -------
+    DesignWindow
+        The window, or the conflicts and the numbers of what would widen it.
+    """
     bounds = beta_bounds(method, req)
     bounds.update(extra_bounds or {})
-    notes = [f"{b.name} is not monotone in beta: admissible for beta in "
-             + ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in b.intervals)
-             for b in bounds.values() if not b.monotone]
     common = [(0.0, math.inf)]
     for b in bounds.values():
         common = _intersect(common, b.intervals)
     if common:
         lo, hi = common[0]
         return DesignWindow(method.name, bounds, (lo, hi), _set_by(bounds, lo, 0), _set_by(bounds, hi, 1),
-                            intervals=common, notes=notes)
-    conflicts, advice = [], []
-    lowers = {k: b for k, b in bounds.items() if b.kind == "lower"}
-    upper = bounds["torque_max"]
-    for b in bounds.values():
-        if not b.attainable:
-            conflicts.append(f"{b.name}: no beta meets '{b.requirement}' (beta = 0: {b.at_beta_0:.4g} {b.unit}, "
-                             f"beta -> inf: {b.at_beta_inf:.4g} {b.unit})")
-    if not lowers["bandwidth_min"].attainable:
-        advice.append("stiffen or lighten the beam (or lighten the head): even clamped it reaches "
-                      f"only {lowers['bandwidth_min'].at_beta_inf:.4g} Hz")
-    if not lowers["head_error_min"].attainable:
-        advice.append("improve synchronisation, lower the acceleration, or stiffen the beam: the head "
-                      f"error is at least {min(lowers['head_error_min'].at_beta_0, lowers['head_error_min'].at_beta_inf) * 1e6:.4g} um")
-    if "settling_min" in lowers and not lowers["settling_min"].attainable:
-        b = lowers["settling_min"]
-        best = min(b.at_beta_0, b.at_beta_inf)
-        advice.append("retune the servo, soften the move's jerk, or stiffen the beam: the simulated move "
-                      + (f"settles in {best * 1e3:.4g} ms at best (beta = 0 or inf)" if math.isfinite(best)
-                         else "does not settle at beta = 0 or inf"))
+                            intervals=common)
+    conflicts = [Conflict("unattainable", b.name) for b in bounds.values() if not b.attainable]
     if conflicts:
-        return DesignWindow(method.name, bounds, None, None, None, conflicts, advice, notes=notes)
-    hi = upper.value
+        return DesignWindow(method.name, bounds, None, None, None, conflicts)
+    lowers = {k: b for k, b in bounds.items() if b.kind == "lower"}
+    hi = bounds["torque_max"].value
     g = method.gantry
+    remedies = []
     for name, b in lowers.items():
         if b.value > hi:
-            conflicts.append(f"{name} (beta >= {b.value:.4g}) conflicts with torque_max (beta <= {hi:.4g})")
+            conflicts.append(Conflict("crossing", name, "torque_max", b.value, hi))
             torque_needed = method.joint_torque(b.value, req)
-            advice.append(f"to admit beta = {b.value:.4g}: raise the torque limit to "
-                          f"{_round_safe(torque_needed, up=True):g} N*m")
             # mismatch that would leave torque_limit at beta = b.value (Eq. (16) is linear in it)
             inertial = method.joint_torque(b.value, dataclasses.replace(req, mismatch_abnormal=0.0))
             per_metre = abs(float(cf.mismatch_moment(b.value, 1.0, g.EI, g.length)))
-            if inertial < req.torque_limit:
-                advice.append(f"or keep the abnormal mismatch below "
-                              f"{_round_safe((req.torque_limit - inertial) / per_metre * 1e6, up=False):g} um")
+            max_mismatch = (req.torque_limit - inertial) / per_metre if inertial < req.torque_limit else None
             if name == "bandwidth_min":
-                advice.append(f"or accept a bandwidth of {method.fundamental_hz(hi):.4g} Hz (at beta = {hi:.4g})")
+                accept = method.fundamental_hz(hi)
             elif name == "settling_min":
-                if settling_time is not None:
-                    ts = settling_time(hi)
-                    advice.append(f"or accept a settling time of {ts * 1e3:.4g} ms (at beta = {hi:.4g})"
-                                  if math.isfinite(ts) else f"(at beta = {hi:.4g} the move does not settle)")
+                accept = None if settling_time is None else settling_time(hi)
             else:
-                advice.append(f"or accept a head error of {method.head_error(hi, req) * 1e6:.4g} um "
-                              f"(at beta = {hi:.4g})")
+                accept = method.head_error(hi, req)
+            remedies.append(Remedy(name, b.value, hi, torque_needed, max_mismatch, accept))
     if not conflicts:
-        conflicts.append("the admissible sets of the requirements do not overlap: "
-                         + "; ".join(f"{b.name}: " + ", ".join(f"[{lo:.4g}, {h:.4g}]" for lo, h in b.intervals)
-                                     for b in bounds.values()))
-    advice.append("or use a stiffer, lighter beam (the paper's advice, Sec. 6)")
+        conflicts.append(Conflict("no_overlap"))
     lo_name = max(lowers, key=lambda k: lowers[k].value)
-    return DesignWindow(method.name, bounds, None, lo_name, "torque_max", conflicts, advice, notes=notes)
+    return DesignWindow(method.name, bounds, None, lo_name, "torque_max", conflicts, remedies)

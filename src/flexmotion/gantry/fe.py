@@ -18,6 +18,9 @@ import numpy as np
 from ..beam import BeamModel, Section
 from .closed_form import joint_stiffness
 
+__all__ = ["MODAL_ELEMENTS", "STATIC_ELEMENTS", "GantryBeam", "beam_model", "frequencies", "head_displacement",
+           "head_rotation", "joint_moments", "joint_reactions", "static_solution", "worst_head_error"]
+
 
 @dataclass(frozen=True)
 class GantryBeam:

@@ -19,6 +19,8 @@ import numpy as np
 
 from .carriage import Carriage
 
+__all__ = ["driving_force_scalar", "driving_forces"]
+
 _PATTERNS = tuple(itertools.product((1, -1), repeat=3))   # (sign of R_LMx1, R_LMz1, R_LMz2)
 
 

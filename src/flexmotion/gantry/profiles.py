@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+__all__ = ["PROFILE_KINDS", "Cycloidal", "Profile", "SCurve", "Trapezoidal", "make_profile"]
+
 PROFILE_KINDS = ("trapezoidal", "s_curve", "cycloidal")
 
 
@@ -138,7 +140,8 @@ class Trapezoidal(_PiecewiseJerk):
 
     def __post_init__(self):
         D = abs(float(self.distance))
-        v, a = _check_positive("max_velocity", self.max_velocity), _check_positive("max_acceleration", self.max_acceleration)
+        v = _check_positive("max_velocity", self.max_velocity)
+        a = _check_positive("max_acceleration", self.max_acceleration)
         if D == 0:
             self._build([])
             return
@@ -167,7 +170,8 @@ class SCurve(_PiecewiseJerk):
 
     def __post_init__(self):
         D = abs(float(self.distance))
-        v, a = _check_positive("max_velocity", self.max_velocity), _check_positive("max_acceleration", self.max_acceleration)
+        v = _check_positive("max_velocity", self.max_velocity)
+        a = _check_positive("max_acceleration", self.max_acceleration)
         j = _check_positive("jerk", self.jerk)
         if D == 0:
             self._build([])
@@ -196,7 +200,8 @@ class Cycloidal(Profile):
 
     def __post_init__(self):
         D = abs(float(self.distance))
-        v, a = _check_positive("max_velocity", self.max_velocity), _check_positive("max_acceleration", self.max_acceleration)
+        v = _check_positive("max_velocity", self.max_velocity)
+        a = _check_positive("max_acceleration", self.max_acceleration)
         T = max(math.sqrt(2 * math.pi * D / a), 2 * D / v) if D else 0.0
         object.__setattr__(self, "_T", T)
 

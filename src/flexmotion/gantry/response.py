@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["Settling", "blackman_harris", "settling", "spectrum_peaks"]
+
 
 @dataclass(frozen=True)
 class Settling:

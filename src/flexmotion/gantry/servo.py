@@ -32,6 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .setup import rigid_axis_mass
+
+__all__ = ["SCHEMES", "PIDGains", "ServoDesign", "controller_matrices", "gains_from_bandwidth", "rigid_axis_poles",
+           "tuned_servo"]
+
 SCHEMES = ("independent", "master_slave", "cross_coupled")
 
 
@@ -90,6 +95,43 @@ class ServoDesign:
     @property
     def dt(self) -> float:
         return 1.0 / self.sample_rate_hz
+
+
+def tuned_servo(gantry, drive, sample_rate_hz: float, *, bandwidth_hz: float | None = None,
+                damping: float = 0.7, integral_ratio: float = 0.25, gains: PIDGains | None = None,
+                **options) -> ServoDesign:
+    """Both axes' servo design, the same gains on each: given ``gains``, or tuned for a target
+    closed-loop ``bandwidth_hz`` [Hz] and ``damping`` ζ on the rigid mass each axis carries
+    (:func:`~flexmotion.gantry.setup.rigid_axis_mass`: its carriage and rotor, half the beam
+    and head) by :func:`gains_from_bandwidth` (module docstring).
+
+    Parameters
+    ----------
+    gantry : Gantry
+        The gantry (its beam and head masses enter the tuned mass).
+    drive : Drive
+        The Y-axis drive (its carriage and reflected rotor mass).
+    sample_rate_hz : float
+        Servo sample rate [Hz].
+    bandwidth_hz, damping, integral_ratio : float
+        Target bandwidth [Hz], damping ratio [-] and integral pole as a fraction of the
+        bandwidth [-]; give either ``bandwidth_hz`` or ``gains``.
+    gains : PIDGains, optional
+        Gains given directly (K_p [N/m], K_i [N/(m s)], K_d [N s/m]).
+    **options
+        The other fields of :class:`ServoDesign` (``scheme``, ``coupling_gain``,
+        ``derivative_filter_hz``, ``delay_samples``, the feed-forward fractions,
+        ``feedforward_preview``); an unknown keyword is a TypeError.
+
+    Returns
+    -------
+    ServoDesign
+    """
+    if (bandwidth_hz is None) == (gains is None):
+        raise ValueError("give bandwidth_hz or gains, not both and not neither")
+    if gains is None:
+        gains = gains_from_bandwidth(rigid_axis_mass(gantry, drive), bandwidth_hz, damping, integral_ratio)
+    return ServoDesign((gains, gains), sample_rate_hz, **options)
 
 
 def controller_matrices(design: ServoDesign, gain_scale=(1.0, 1.0)):

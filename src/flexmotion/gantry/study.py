@@ -18,18 +18,22 @@ from .carriage import SelfLockingWarning, driving_force_difference, self_locking
 from .design import (
     Bound,
     ClosedFormMethod,
+    DesignMethod,
     DesignWindow,
     ExactRatioMethod,
     FEMethod,
     Requirements,
     SolverError,
-    _bound,
-    _worst_over_travel,
     clamped_with_head,
+    criterion_bound,
     design_window,
     settling_bound,
+    worst_over_travel,
 )
 from .system import Gantry
+
+__all__ = ["METHODS", "DesignPoint", "DesignStudy", "PrintedEq2Method", "choose_beta", "evaluate",
+           "midspan_head_error_bound", "rotation_per_mismatch_max", "run_design"]
 
 
 class PrintedEq2Method(ClosedFormMethod):
@@ -47,10 +51,12 @@ class PrintedEq2Method(ClosedFormMethod):
             dm = np.abs(cf.inertial_deflection_printed(xi, beta, w_a, P_a, g.length, g.EI))
             return dm + req.sync_error_normal * np.maximum(d1, d2)
 
-        return _worst_over_travel(fun, g, True, self.n_grid, True)[0]
+        return worst_over_travel(fun, g, True, self.n_grid, True)[0]
 
 
-METHODS = {m.name: m for m in (ClosedFormMethod, ExactRatioMethod, FEMethod, PrintedEq2Method)}
+# the design methods of a study, by name: classes whose instances are DesignMethods
+METHODS: dict[str, type[DesignMethod]] = {m.name: m for m in (ClosedFormMethod, ExactRatioMethod, FEMethod,
+                                                              PrintedEq2Method)}
 
 
 @dataclass
@@ -73,6 +79,12 @@ class DesignPoint:
 
 @dataclass
 class DesignStudy:
+    """The Fig. 10 design procedure with every method side by side (``windows``: method name ->
+    :class:`~flexmotion.gantry.design.DesignWindow`), the clamped fundamentals [Hz] and the
+    design evaluated at one β (``point``). ``title``, ``inputs`` (the validated input file as a
+    plain mapping), ``reference`` (the paper's published bounds) and ``source`` (the input
+    file) say what :meth:`save` writes: what ``flexmotion gantry design`` writes."""
+
     gantry: Gantry
     requirements: Requirements
     windows: dict[str, DesignWindow]
@@ -84,6 +96,70 @@ class DesignStudy:
     warnings: list[str] = field(default_factory=list)
     settling_bound: Bound | None = None            # the settling-time bound (simulated), if required
     settling_samples: dict[float, float] = field(default_factory=dict)   # β → settling time [s] simulated
+    title: str = "gantry"
+    inputs: dict = field(default_factory=dict)
+    reference: dict | None = None
+    source: str | None = None
+
+    @property
+    def feasible_beta(self) -> tuple[float, float] | None:
+        """The admissible window of β by the FE model ([lo, hi], hi possibly inf), None if empty."""
+        return self.windows["fe"].feasible
+
+    @property
+    def feasible_beta_closed_form(self) -> tuple[float, float] | None:
+        """The admissible window of β by the corrected closed forms, None if empty."""
+        return self.windows["closed_form"].feasible
+
+    def summary(self) -> dict:
+        """The headline numbers as plain JSON types (inf as None): each method's window and
+        bounds on β, which requirement sets each end, and the design point."""
+        fin = lambda v: None if v is None or (isinstance(v, float) and math.isinf(v)) else v
+        p = self.point
+        return {
+            "feasible_beta": {name: None if w.feasible is None else [fin(w.feasible[0]), fin(w.feasible[1])]
+                              for name, w in self.windows.items()},
+            "beta_bounds": {name: {k: fin(b.value) for k, b in w.bounds.items()} for name, w in self.windows.items()},
+            "lower_bound_set_by": {name: w.lower_set_by for name, w in self.windows.items()},
+            "upper_bound_set_by": {name: w.upper_set_by for name, w in self.windows.items()},
+            "clamped_fundamental_with_head_hz": self.clamped_fundamental_hz,
+            "design_beta": fin(p.beta),
+            "joint_stiffness_Nm_rad": fin(p.joint_stiffness),
+            "fundamental_fe_hz": p.frequencies_fe_hz[0],
+            "head_error_fe_m": p.head_error_fe, "head_error_cf_m": p.head_error_cf,
+            "joint_torque_fe_Nm": p.joint_torque_fe, "joint_torque_cf_Nm": p.joint_torque_cf,
+            "settling": p.settling,
+            "warnings": list(self.warnings),
+        }
+
+    def to_frame(self):
+        """The bounds on β as a :class:`pandas.DataFrame`, one row per method and bound:
+        ``method``, ``bound``, ``kind`` (lower/upper), ``beta`` (the bound; NaN when no β meets
+        it, inf when unbounded), ``status``, ``criterion_at_beta_0``, ``criterion_at_beta_inf``
+        (in ``unit``), ``unit`` and ``requirement``."""
+        import pandas as pd
+        rows = [{"method": name, "bound": k, "kind": b.kind, "beta": math.nan if b.value is None else b.value,
+                 "status": b.status, "criterion_at_beta_0": b.at_beta_0, "criterion_at_beta_inf": b.at_beta_inf,
+                 "unit": b.unit, "requirement": b.requirement}
+                for name, w in self.windows.items() for k, b in w.bounds.items()]
+        return pd.DataFrame(rows)
+
+    def plot(self) -> dict:
+        """The figures of the design run (Figs. 4, 5, 6, 8, 9, 11, the bounds), drawn: name ->
+        Figure (names of :data:`flexmotion.plots.gantry.DESIGN_FIGURES`)."""
+        from ..plots.gantry import design_figures
+        return design_figures(self)
+
+    def save(self, folder, run=None, progress=None) -> list:
+        """Write what ``flexmotion gantry design`` writes into ``folder``: design.json,
+        report.md, the figures and run.json, all or none (the folder keeps its previous results
+        if anything fails). ``run``: the run's record (a
+        :class:`~flexmotion.io.provenance.RunRecord`; default: one for this Python call);
+        ``progress(message)`` is told of each figure. Returns the paths written."""
+        from ..io.gantry_output import library_run
+        from ..io.gantry_report import write_design_outputs
+        run = library_run("DesignStudy.save", self.source) if run is None else run
+        return write_design_outputs(self, folder, progress, run)
 
 
 def _driving_summary(g: Gantry, beta: float, req: Requirements, n: int = 41) -> tuple[dict, list[str]]:
@@ -152,7 +228,7 @@ def choose_beta(windows: dict[str, DesignWindow], requested: float | None) -> fl
 def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
              fe_elements: int = fe.MODAL_ELEMENTS) -> tuple[DesignPoint, list[str]]:
     cfm, fem = ClosedFormMethod(g), FEMethod(g, modal_elements=fe_elements)
-    worst_xi = _worst_over_travel(
+    worst_xi = worst_over_travel(
         lambda x: float(fe.frequencies(g.beam, beta, g.head_mass, x, 1, fe_elements)[0]),
         g, False, 21, False)[1]
     f_fe = fe.frequencies(g.beam, beta, g.head_mass, worst_xi, n_modes, fe_elements)
@@ -175,23 +251,47 @@ def evaluate(g: Gantry, beta: float, req: Requirements, n_modes: int = 3,
 def rotation_per_mismatch_max(g: Gantry, beta: float) -> float:
     """Worst |θ|/|δ_y| over the travel [rad/m]: the beam's rotation at the head per metre of
     mismatch between the ends (Fig. 6), refined as every worst-over-travel quantity is
-    (:func:`flexmotion.gantry.design._worst_over_travel`): (1 + 1.5β)/((1 + β) l) when the
+    (:func:`flexmotion.gantry.design.worst_over_travel`): (1 + 1.5β)/((1 + β) l) when the
     travel holds midspan."""
     fun = lambda xi: np.abs(cf.rotational_error(xi, beta, 0.0, 1.0, g.length))   # noqa: E731
-    return _worst_over_travel(fun, g, True, 201, True)[0]
+    return worst_over_travel(fun, g, True, 201, True)[0]
 
 
 @single_threaded_blas
 def run_design(g: Gantry, req: Requirements, design_beta: float | None = None, n_modes: int = 3,
                fe_elements: int = fe.MODAL_ELEMENTS, progress=None, settling_time=None) -> DesignStudy:
-    """Fig. 10 with every method, then the design evaluated at the chosen β.
+    """The design procedure of Park et al. (2003), Fig. 10, with every method of
+    :data:`METHODS`, then the design evaluated at the chosen β.
 
-    With a settling-time requirement, ``settling_time`` (β → settling time [s], inf when the
-    move does not settle; :class:`flexmotion.gantry.sweep.SettlingCriterion`) gives the
-    settling bound, found once and added to every method's window.
+    Parameters
+    ----------
+    g : Gantry
+    req : Requirements
+        Bandwidth [Hz], head-error limit [m] at the synchronous error [m] and acceleration
+        [m/s^2], torque limit [N m] at the abnormal mismatch [m], optional settling time [s].
+    design_beta : float, optional
+        β to evaluate in detail (default: the geometric middle of the FE window).
+    n_modes : int
+        Modes reported at the design point.
+    fe_elements : int
+        Elements of the FE beam.
+    progress : callable, optional
+        ``progress(message)`` at each step.
+    settling_time : callable, optional
+        With a settling-time requirement: β → settling time [s] of the simulated move (inf when
+        it does not settle; :class:`flexmotion.gantry.sweep.SettlingCriterion`); gives the
+        settling bound, found once and added to every method's window.
 
-    A numerical failure (an overflow, a singular matrix) or a result that is not finite raises
-    :class:`SolverError` naming the inputs most likely responsible."""
+    Returns
+    -------
+    DesignStudy
+
+    Raises
+    ------
+    SolverError
+        A numerical failure (an overflow, a singular matrix) or a result that is not finite,
+        naming the inputs most likely responsible.
+    """
     try:
         with np.errstate(all="ignore"):     # what overflows is reported below, as a failure
             study = _run_design(g, req, design_beta, n_modes, fe_elements, progress, settling_time)
@@ -266,4 +366,4 @@ def midspan_head_error_bound(g: Gantry, req: Requirements) -> float | None:
     w_a, P_a = g.inertia_loads(req.acceleration)
     mid = 0.5 * (g.travel[0] + g.travel[1])
     err = lambda b: float(cf.worst_head_error(mid, b, req.sync_error_normal, w_a, P_a, g.length, g.EI))
-    return _bound("head_error_min", "lower", "", "m", err, req.head_error_limit).value
+    return criterion_bound("head_error_min", "lower", "", "m", err, req.head_error_limit).value

@@ -3,7 +3,7 @@ peak driving-force difference against the stiffness ratio (issue 5, Sec. 2), and
 criterion the design procedure uses for its settling-time bound.
 
 Both reuse the β-independent work (the mesh and its matrices, the time grid, the command
-samples and the gravity loads: :class:`~flexmotion.gantry.dynamics.Preparation`); per β only
+samples and the gravity loads: :class:`~flexmotion.gantry.plant.Preparation`); per β only
 the joint springs, the damping, the exact discretisation and the closed loop are rebuilt.
 """
 
@@ -16,7 +16,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..blas import single_threaded_blas
-from .dynamics import DynamicsError, DynamicSetup, FrictionStepError, Preparation, SimulationResult, simulate
+from .plant import Preparation
+from .setup import DynamicsError, DynamicSetup, FrictionStepError
+from .simulation_result import SimulationResult
+from .stepping import simulate
+
+__all__ = ["SWEEP_COLUMNS", "SettlingCriterion", "Sweep", "SweepResult", "beta_sweep", "parse_beta_range", "row_of",
+           "unstable_row"]
 
 SWEEP_COLUMNS = (
     ("beta", "beta", ""),
@@ -60,12 +66,43 @@ def row_of(result: SimulationResult) -> dict:
 
 @dataclass
 class SweepResult:
-    """Rows of :data:`SWEEP_COLUMNS`, one per β, and the settings they were made with."""
+    """Rows of :data:`SWEEP_COLUMNS`, one per β, and the settings they were made with.
+
+    ``title``, ``inputs`` (the validated input file as a plain mapping), ``settling_time_limit``
+    [s] (drawn on the figure) and ``source`` (the input file) say what :meth:`save` writes:
+    what ``flexmotion gantry sweep`` writes."""
 
     setup: DynamicSetup
     rows: list[dict]
     wall_time_s: float
     notes: list[str] = field(default_factory=list)
+    title: str = "gantry"
+    inputs: dict = field(default_factory=dict)
+    settling_time_limit: float | None = None
+    source: str | None = None
+
+    def to_frame(self):
+        """The rows as a :class:`pandas.DataFrame` with the columns of sweep.csv
+        (:data:`SWEEP_COLUMNS`: ``beta``, ``settling_time_s``, ``peak_head_error_m``, ...); a
+        move that did not settle, or an unstable β, is NaN."""
+        import pandas as pd
+        names, data = self.columns()
+        return pd.DataFrame(data.reshape(len(self.rows), len(names)), columns=names)
+
+    def plot(self):
+        """The sweep figure (settling time, peak head error, joint moment and force
+        difference against β) as a matplotlib Figure."""
+        from ..plots.gantry_dynamics import sweep_figure
+        return sweep_figure(self, self.title, self.settling_time_limit)
+
+    def save(self, folder, run=None) -> list:
+        """Write what ``flexmotion gantry sweep`` writes into ``folder``: sweep.csv,
+        sweep.json, sweep.png and run.json, all or none. ``run``: the run's record (default:
+        one for this Python call). Returns the paths written."""
+        from ..io.gantry_dynamics_output import write_sweep_outputs
+        from ..io.gantry_output import library_run
+        run = library_run("SweepResult.save", self.source) if run is None else run
+        return write_sweep_outputs(self, folder, run)
 
     @property
     def betas(self) -> np.ndarray:
@@ -93,6 +130,9 @@ class SweepResult:
         return out
 
 
+Sweep = SweepResult   # the name the guide uses
+
+
 def unstable_row(beta: float) -> dict:
     """The row of a β at which the closed loop is unstable (or a carriage self-locks)."""
     row = {k: math.nan for k, _, _ in SWEEP_COLUMNS}
@@ -102,9 +142,25 @@ def unstable_row(beta: float) -> dict:
 
 @single_threaded_blas
 def beta_sweep(setup: DynamicSetup, betas, progress=None) -> SweepResult:
-    """Simulate the setup's move at every β; ``progress(i, beta)`` is called after each. A β at
-    which the loop is unstable (or a carriage self-locks) gets a row marked ``stable = 0`` and a
-    note; the sweep goes on."""
+    """The simulated move over a range of β (issue 5): settling time, peak head error, joint
+    moment (Eqs. (11)-(12), (16)) and driving-force difference (Eq. (24)) against β.
+
+    Parameters
+    ----------
+    setup : DynamicSetup
+        The gantry, drives, servos, move and mismatch.
+    betas : sequence of float
+        Stiffness ratios β = k l/(6 EI) [-], each >= 0 (inf: clamped joints).
+    progress : callable, optional
+        ``progress(i, beta)`` after each β.
+
+    Returns
+    -------
+    SweepResult
+        One row per β. A β at which the loop is unstable (or a carriage self-locks) gets a row
+        marked ``stable = 0`` and a note; the sweep goes on. A Coulomb friction too steep for
+        the sample time raises :class:`~flexmotion.gantry.setup.FrictionStepError`.
+    """
     t0 = time.perf_counter()
     prep = Preparation(setup)
     rows, notes = [], []

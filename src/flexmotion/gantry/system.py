@@ -7,9 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from . import closed_form as cf
 from .carriage import Carriage, CarriageLoads
 from .fe import GantryBeam
+
+__all__ = ["STANDARD_GRAVITY", "Gantry", "checked_beta"]
 
 STANDARD_GRAVITY = 9.80665  # m/s²
 
@@ -76,3 +79,17 @@ class Gantry:
             raise ValueError(f"travel must satisfy 0 <= start < end <= 1, got {self.travel}")
         if not (math.isfinite(self.head_mass) and self.head_mass >= 0):
             raise ValueError("head_mass must be >= 0")
+
+
+def checked_beta(value, name: str = "beta") -> float:
+    """A stiffness ratio β = k l/(6 EI) [-] as a float: a number >= 0 (inf: clamped joints);
+    an InputError naming ``name`` otherwise."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: not a number ({value!r})") from None
+    if math.isnan(v):
+        raise InputError(f"{name}: not a number ({value!r})")
+    if v < 0:
+        raise InputError(f"{name}: must be >= 0 (got {value!r})")
+    return v

@@ -1,4 +1,6 @@
-"""TOML configuration of a gantry: schema, validation and conversion to model objects.
+"""TOML configuration of a gantry: schema, validation and its translation into domain objects
+(:func:`load_gantry` returns a :class:`~flexmotion.gantry.case.GantryCase`; this module is the
+one place the file's tables become a Gantry, Requirements and a DynamicSetup).
 
 Every key is in SI units. Unknown keys are errors. The design procedure needs [beam], [head] and
 [requirements]; the simulation in time (``gantry simulate``, ``gantry sweep``, the settling-time
@@ -16,12 +18,16 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from ..beam import Material, Section
 from ..gantry.carriage import Carriage
+from ..gantry.case import DYNAMICS_TABLES, AnalysisOptions, GantryCase
 from ..gantry.design import Requirements
 from ..gantry.fe import GantryBeam
+from ..gantry.setup import Drive, DynamicSetup, DynamicsOptions, Mismatch, Move, head_grid_step
 from ..gantry.system import STANDARD_GRAVITY, Gantry
 from .errors import InputError
 from .limits import check_grid
 from .schema import MASS_RATIO, NonNegative, Strict, bounded, describe, in_range, quantity, read_toml
+
+__all__ = ["GantryConfig", "load_gantry", "load_gantry_config", "parse_gantry_config"]
 
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 BetaValue = Annotated[float, Field(ge=0)]  # inf allowed: clamped joints
@@ -163,7 +169,8 @@ class CarriageConfig(Strict):
 
 
 class AnalysisConfig(Strict):
-    design_beta: BetaValue | None = Field(None, description="beta to evaluate in detail (default: middle of the window)")
+    design_beta: BetaValue | None = Field(None, description="beta to evaluate in detail "
+                                                            "(default: middle of the window)")
     betas: list[BetaValue] = Field([0.0, 0.5, 1.0, 2.0, math.inf], description="betas for tables")
     n_modes: Annotated[int, Field(ge=1, le=10)] = 3
     # 100 elements converge the beam's modes and statics to many digits; at 500 a design takes
@@ -201,7 +208,8 @@ class DriveConfig(Strict):
                                         1e-3, lo_open=True)
     lm_friction: bool = Field(False, description="LM-guide friction of the [carriage] model acts on the motion")
     feedback: Literal["scale", "motor", "dual"] | None = Field(
-        None, description="position feedback: linear scale, motor encoder, or dual (default: dual for a ball screw, scale for direct)")
+        None, description="position feedback: linear scale, motor encoder, or dual "
+                          "(default: dual for a ball screw, scale for direct)")
 
     @model_validator(mode="after")
     def _kind(self):
@@ -220,8 +228,7 @@ class DriveConfig(Strict):
                 raise ValueError("feedback must be 'scale' for a direct drive (the motor is on the carriage)")
         return self
 
-    def to_drive(self):
-        from ..gantry.dynamics import Drive
+    def to_drive(self) -> Drive:
         screw = self.type == "ball_screw"
         return Drive(carriage_mass=self.carriage_mass, kind=self.type,
                      lead=self.lead if screw else 0.0, rotor_inertia=self.rotor_inertia if screw else 0.0,
@@ -344,7 +351,8 @@ class DynamicsConfig(Strict):
     n_elements: Annotated[int, Field(ge=2, le=200)] = Field(12, description="beam elements")
     damping_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = Field(
         0.02, description="damping ratio of the beam's first mode (stiffness proportional) [-]")
-    joint_translational_stiffness: PositiveOrInf = Field(math.inf, description="joint stiffness in y [N/m] (inf: rigid)")
+    joint_translational_stiffness: PositiveOrInf = Field(math.inf,
+                                                         description="joint stiffness in y [N/m] (inf: rigid)")
     head_grid_step: float | None = quantity("grid step of a moving head (default l/200; the grid must fit in "
                                             "memory, see io/limits.py)", "m", 0.0, LENGTH[1], None, lo_open=True)
     output_step: float | None = quantity("CSV output step (default: every sample)", "s", *DURATION, None,
@@ -397,25 +405,24 @@ class GantryConfig(Strict):
     def requirements_obj(self) -> Requirements:
         return Requirements(**self.requirements.model_dump())
 
-    def dynamic_setup(self, purpose: str = "gantry simulate"):
-        """The :class:`~flexmotion.gantry.dynamics.DynamicSetup` of [drive], [servo], [move],
+    def dynamic_setup(self, purpose: str = "gantry simulate") -> DynamicSetup:
+        """The :class:`~flexmotion.gantry.setup.DynamicSetup` of [drive], [servo], [move],
         [mismatch] and [dynamics]; an InputError naming the first missing table otherwise."""
-        from ..gantry.dynamics import DynamicSetup, DynamicsOptions, Mismatch, Move, rigid_axis_mass
         from ..gantry.profiles import make_profile
-        from ..gantry.servo import PIDGains, ServoDesign, gains_from_bandwidth
-        for table in ("drive", "servo", "move"):
+        from ..gantry.servo import PIDGains, tuned_servo
+        for table in DYNAMICS_TABLES:
             if getattr(self, table) is None:
                 raise InputError(f"{table}: required table is missing (needed by {purpose})")
         g = self.gantry()
         drive = self.drive.to_drive()
         sv = self.servo
-        if sv.bandwidth_hz is not None:
-            gains = gains_from_bandwidth(rigid_axis_mass(g, drive), sv.bandwidth_hz, sv.damping, sv.integral_ratio)
-        else:
-            gains = PIDGains(sv.kp, sv.ki, sv.kd)
-        servo = ServoDesign((gains, gains), sv.sample_rate_hz, sv.scheme, sv.coupling_gain or 0.0,
-                            sv.derivative_filter_hz, sv.delay_samples, sv.acceleration_feedforward,
-                            sv.velocity_feedforward, sv.friction_feedforward, sv.feedforward_preview)
+        gains = None if sv.bandwidth_hz is not None else PIDGains(sv.kp, sv.ki, sv.kd)
+        servo = tuned_servo(g, drive, sv.sample_rate_hz, bandwidth_hz=sv.bandwidth_hz, damping=sv.damping,
+                            integral_ratio=sv.integral_ratio, gains=gains, scheme=sv.scheme,
+                            coupling_gain=sv.coupling_gain or 0.0, derivative_filter_hz=sv.derivative_filter_hz,
+                            delay_samples=sv.delay_samples, acceleration_feedforward=sv.acceleration_feedforward,
+                            velocity_feedforward=sv.velocity_feedforward,
+                            friction_feedforward=sv.friction_feedforward, feedforward_preview=sv.feedforward_preview)
         mv = self.move
         y = make_profile(mv.profile, mv.distance, mv.max_velocity, mv.max_acceleration, mv.jerk)
         x = None
@@ -435,6 +442,25 @@ class GantryConfig(Strict):
         self._check_grids(setup)
         return setup
 
+    def analysis_options(self) -> AnalysisOptions:
+        a = self.analysis
+        return AnalysisOptions(a.design_beta, tuple(a.betas), a.n_modes, a.fe_elements)
+
+    def to_case(self, source: str | Path | None = None) -> GantryCase:
+        """The :class:`~flexmotion.gantry.case.GantryCase` of this file: every table translated
+        into domain objects (the simulation setup when [drive], [servo] and [move] are there).
+        A translation error is an InputError prefixed with ``source``."""
+        where = "" if source is None else f"{source}: "
+        try:
+            g, req = self.gantry(), self.requirements_obj()
+            missing = tuple(t for t in DYNAMICS_TABLES if getattr(self, t) is None)
+            setup = None if missing else self.dynamic_setup()
+        except ValueError as exc:        # InputError too
+            raise InputError(f"{where}{exc}") from None
+        return GantryCase(self.title, g, req, self.analysis_options(), setup, self.dynamics.beta,
+                          self.dynamics.output_step, self.reference.model_dump() if self.reference else None,
+                          None if source is None else Path(source), self.model_dump(), missing)
+
     def _check_grids(self, setup) -> None:
         """Refuse, before anything is allocated, a simulation whose time grid or head grid would
         not fit in memory (io/limits.py). Each sample holds the closed-loop state, about four
@@ -450,7 +476,6 @@ class GantryConfig(Strict):
                    f"{rate:g} Hz over the {t_stop:.3g} s simulated ({', '.join(parts)})", 2 * states + 40)
         x = self.move.x
         if x is not None:
-            from ..gantry.dynamics import head_grid_step
             span = abs(x.end - x.start) * self.beam.length
             step = head_grid_step(setup.options, self.beam.length)
             check_grid("dynamics.head_grid_step", span / step, f"{step:g} m over the head's {span:.3g} m move",
@@ -477,3 +502,26 @@ def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
 def load_gantry_config(path: str | Path) -> GantryConfig:
     """Read and validate a gantry TOML file."""
     return parse_gantry_config(read_toml(path), str(path))
+
+
+def load_gantry(path: str | Path) -> GantryCase:
+    """Read a gantry TOML file into domain objects.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file (SI units; examples/gantry_chip_mounter.toml shows every table).
+
+    Returns
+    -------
+    GantryCase
+        The gantry, its requirements, the analysis options and, when the file has [drive],
+        [servo] and [move], the simulation setup (servo gains tuned by
+        :func:`flexmotion.gantry.servo.tuned_servo`).
+
+    Raises
+    ------
+    InputError
+        A bad or missing key, on one line naming the file and the key.
+    """
+    return load_gantry_config(path).to_case(path)

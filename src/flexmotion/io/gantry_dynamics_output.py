@@ -7,11 +7,15 @@ import math
 from pathlib import Path
 
 from .. import __version__
+from ..plots.gantry_dynamics import SIMULATION_FIGURES, SWEEP_FIGURES
 from .provenance import RUN_FILE
 from .writers import OutputFolder, dumps, write_csv
 
-SIMULATE_FILES = ("timeseries.csv", "summary.json", "time_histories.png", "settling.png", RUN_FILE)
-SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png", RUN_FILE)
+__all__ = ["SIMULATE_FILES", "SWEEP_FILES", "TIMESERIES_COLUMNS", "simulation_summary", "simulation_text",
+           "sweep_data", "sweep_text", "write_simulation_outputs", "write_sweep_outputs"]
+
+SIMULATE_FILES = ("timeseries.csv", "summary.json", RUN_FILE) + tuple(f"{n}.png" for n in SIMULATION_FIGURES)
+SWEEP_FILES = ("sweep.csv", "sweep.json", RUN_FILE) + tuple(f"{n}.png" for n in SWEEP_FIGURES)
 
 # the column meanings and units, written into summary.json beside the CSV
 TIMESERIES_COLUMNS = {
@@ -40,52 +44,60 @@ TIMESERIES_COLUMNS = {
 }
 
 
-def simulation_summary(res, cfg, csv_step: int) -> dict:
+def simulation_summary(res, csv_step: int | None = None) -> dict:
+    """summary.json of a simulated move: the headline numbers, the full summary, the column
+    meanings and the input it was made from."""
     s = res.summary()
     head = {k: s[k] for k in ("peak_head_error_m", "settling_time_s", "peak_joint_moment_Nm", "peak_sync_error_m")}
     names, _ = res.columns()
-    return {"flexmotion_version": __version__, "title": cfg.title, **head, **s,
+    return {"flexmotion_version": __version__, "title": res.title, **head, **s,
             "columns": {n: TIMESERIES_COLUMNS.get(n, "") for n in names},
-            "csv_every_n_samples": csv_step, "input": cfg.model_dump()}
+            "csv_every_n_samples": res.csv_step if csv_step is None else csv_step, "input": res.inputs}
 
 
-def write_simulation_outputs(res, cfg, out_dir: Path, csv_step: int = 1, progress=None, run=None) -> dict:
-    """timeseries.csv, summary.json, time_histories.png, settling.png and (with ``run``, the
-    run's record) run.json; returns the summary."""
-    import matplotlib.pyplot as plt
-
-    from ..plots.gantry_dynamics import settling_figure, time_histories_figure
-    summary = simulation_summary(res, cfg, csv_step)
+def write_simulation_outputs(res, out_dir: Path, progress=None, run=None) -> list[Path]:
+    """timeseries.csv (every ``res.csv_step``-th sample), summary.json, the figures of
+    :data:`SIMULATION_FIGURES` and (with ``run``, the run's record) run.json, all or none;
+    returns the files written."""
+    from ..plots import gantry_dynamics as gd
+    summary = simulation_summary(res)
+    out_dir = Path(out_dir)
     with OutputFolder(out_dir, managed=SIMULATE_FILES, run=run) as tmp:
-        names, data = res.columns(csv_step)
+        names, data = res.columns(res.csv_step)
         write_csv(tmp / "timeseries.csv", names, data)
         (tmp / "summary.json").write_text(dumps(summary) + "\n")
-        for name, build in (("time_histories.png", lambda: time_histories_figure(res, cfg.title)),
-                            ("settling.png", lambda: settling_figure(res))):
+        for name, build in gd.simulation_figure_builders(res, res.title).items():
             if progress:
-                progress(f"figure {name}")
+                progress(f"figure {name}.png")
             fig = build()
-            fig.savefig(tmp / name, dpi=110)
-            plt.close(fig)
-    return summary
+            fig.savefig(tmp / f"{name}.png", dpi=110)
+            del fig
+    files = ["timeseries.csv", "summary.json"] + ([RUN_FILE] if run is not None else []) \
+        + [f"{n}.png" for n in SIMULATION_FIGURES]
+    return [out_dir / f for f in files]
 
 
-def write_sweep_outputs(sweep, cfg, out_dir: Path, settling_limit: float | None = None, run=None) -> dict:
-    """sweep.csv, sweep.json, sweep.png and (with ``run``, the run's record) run.json; returns
-    the JSON data."""
-    import matplotlib.pyplot as plt
+def sweep_data(sweep) -> dict:
+    """sweep.json of a β sweep."""
+    return {"flexmotion_version": __version__, "title": sweep.title, **sweep.summary(),
+            "settling_time_limit_s": sweep.settling_time_limit, "input": sweep.inputs}
 
+
+def write_sweep_outputs(sweep, out_dir: Path, run=None) -> list[Path]:
+    """sweep.csv, sweep.json, sweep.png and (with ``run``, the run's record) run.json, all or
+    none; returns the files written."""
     from ..plots.gantry_dynamics import sweep_figure
-    data = {"flexmotion_version": __version__, "title": cfg.title, **sweep.summary(),
-            "settling_time_limit_s": settling_limit, "input": cfg.model_dump()}
+    data = sweep_data(sweep)
+    out_dir = Path(out_dir)
     with OutputFolder(out_dir, managed=SWEEP_FILES, run=run) as tmp:
         names, rows = sweep.columns()
         write_csv(tmp / "sweep.csv", names, rows)
         (tmp / "sweep.json").write_text(dumps(data) + "\n")
-        fig = sweep_figure(sweep, cfg.title, settling_limit)
+        fig = sweep_figure(sweep, sweep.title, sweep.settling_time_limit)
         fig.savefig(tmp / "sweep.png", dpi=110)
-        plt.close(fig)
-    return data
+        del fig
+    files = ["sweep.csv", "sweep.json"] + ([RUN_FILE] if run is not None else []) + [f"{n}.png" for n in SWEEP_FIGURES]
+    return [out_dir / f for f in files]
 
 
 def simulation_text(res) -> str:
@@ -97,8 +109,9 @@ def simulation_text(res) -> str:
              f"{res.t[-1]:.3g} s simulated in {res.wall_time_s:.3f} s ({s['n_states']} states)",
              f"  peak head error {s['peak_head_error_m'] * 1e6:.2f} um "
              f"(after the move {s['peak_head_error_after_move_m'] * 1e6:.2f} um)",
-             ("  settling time into +-%g um: %.2f ms" % (band, st.time * 1e3)) if st.settled else
-             (f"  did NOT settle into +-{band:g} um: a steady error of {st.final_value * 1e6:.2f} um stays outside the band"
+             f"  settling time into +-{band:g} um: {st.time * 1e3:.2f} ms" if st.settled else
+             (f"  did NOT settle into +-{band:g} um: a steady error of {st.final_value * 1e6:.2f} um stays outside "
+              "the band"
               if abs(st.final_value) > res.setup.settling_band else
               f"  did NOT settle into +-{band:g} um early in the {res.setup.move.t_after:g} s window "
               "(in its last quarter or not at all; lengthen t_after)"),

@@ -6,56 +6,40 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .gantry_output import METHOD_TITLES, bound_keys
+from ..plots.gantry import DESIGN_FIGURES
+from .gantry_output import METHOD_TITLES, advice_lines, bound_keys, conflict_lines, study_to_dict, window_notes
 from .provenance import RUN_FILE
 from .writers import OutputFolder, dumps
 
-FIGURES = {
-    "fig04_frequency_ratio.png": "Fig. 4 - frequency ratio against the stiffness ratio: Eq. (1) (dashed), "
-                                 "the exact frequency equation (solid), FE with the head (markers).",
-    "fig05_influence_functions.png": "Fig. 5 - displacement influence functions, Eqs. (3)-(4).",
-    "fig06_rotational_error.png": "Fig. 6 - rotation of the head per unit servo mismatch.",
-    "fig08_joint_moments.png": "Fig. 8 - head part of the joint-1 moment and the moment difference "
-                               "under the maximum acceleration, Eqs. (11)-(12).",
-    "fig09_driving_force_difference.png": "Fig. 9 - driving-force difference between the axes, Eq. (24).",
-    "fig11_head_error.png": "Fig. 11 - worst head position error, corrected Eqs. (2)-(5), with the limit.",
-    "design_bounds.png": "The three design criteria against beta with the bounds of each method.",
-    "settling_bound.png": "Settling time of the simulated move against beta (the bound search's samples) "
-                          "with the requirement and the settling bound.",
-}
+__all__ = ["DESIGN_FILES", "design_files", "design_report", "write_design_outputs"]
+
+DESIGN_FILES = ("design.json", "report.md", RUN_FILE)
 
 
-def _figures(study):
+def design_files() -> tuple[str, ...]:
+    """Every file a design run may write (the figures of :data:`DESIGN_FIGURES` as NAME.png)."""
+    return DESIGN_FILES + tuple(f"{name}.png" for name in DESIGN_FIGURES)
+
+
+def write_design_outputs(study, out_dir: Path, progress=None, run=None) -> list[Path]:
+    """design.json, report.md, the figures and (with ``run``, the run's record) run.json of a
+    design study, all of them or none (:class:`OutputFolder`). Returns the files written."""
     from ..plots import gantry as gp
-    g, req = study.gantry, study.requirements
-    figs = {
-        "fig04_frequency_ratio.png": lambda: gp.frequency_ratio_figure(g, req),
-        "fig05_influence_functions.png": lambda: gp.influence_functions_figure(),
-        "fig06_rotational_error.png": lambda: gp.rotational_error_figure(g),
-        "fig08_joint_moments.png": lambda: gp.joint_moment_figure(g, req),
-        "fig11_head_error.png": lambda: gp.head_error_figure(g, req),
-        "design_bounds.png": lambda: gp.design_bounds_figure(g, req, study.windows),
-    }
-    if g.carriage is not None:
-        figs["fig09_driving_force_difference.png"] = lambda: gp.driving_force_difference_figure(g, req)
-    if study.settling_bound is not None:
-        figs["settling_bound.png"] = lambda: gp.settling_bound_figure(study.settling_samples, req, study.settling_bound)
-    return figs
-
-
-def write_design_outputs(study, data: dict, out_dir: Path, cfg, progress=None, run=None) -> None:
-    """All files of a design run, or none of them (``run``: the run's record, for run.json)."""
-    with OutputFolder(out_dir, managed=("design.json", "report.md", RUN_FILE, *FIGURES), run=run) as tmp:
+    data = study_to_dict(study, study.inputs, study.reference)
+    out_dir = Path(out_dir)
+    with OutputFolder(out_dir, managed=design_files(), run=run) as tmp:
         (tmp / "design.json").write_text(dumps(data) + "\n")
         made = []
-        for name, build in _figures(study).items():
+        for name, build in gp.design_figure_builders(study).items():
             if progress:
-                progress(f"figure {name}")
+                progress(f"figure {name}.png")
             fig = build()
-            fig.savefig(tmp / name, dpi=110)
+            fig.savefig(tmp / f"{name}.png", dpi=110)
             made.append(name)
             del fig
-        (tmp / "report.md").write_text(design_report(study, data, cfg, made))
+        (tmp / "report.md").write_text(design_report(study, data, made))
+    files = ["design.json", "report.md"] + ([RUN_FILE] if run is not None else []) + [f"{n}.png" for n in made]
+    return [out_dir / f for f in files]
 
 
 def _b(v) -> str:
@@ -87,11 +71,13 @@ def _comparison(study, ref) -> list[str]:
     if bw is not None:
         ex = w["exact_ratio"].bounds["bandwidth_min"].value
         fe_v, cf_v = feb["bandwidth_min"].value, cfb["bandwidth_min"].value
-        text = (f"- **Bandwidth bound.** Published: β ≥ {bw:g}. Eq. (1) with f₀ = {study.clamped_fundamental_hz:.1f} Hz "
+        text = (f"- **Bandwidth bound.** Published: β ≥ {bw:g}. Eq. (1) with f₀ = {study.clamped_fundamental_hz:.1f} "
+                "Hz "
                 f"(clamped, head at its worst position) gives β ≥ {_b(cf_v)}"
                 + (" (close: the paper read its value off Fig. 4). " if close(cf_v, bw) else ". ")
                 + f"Eq. (1) is Harris's empirical ratio for a bare beam (within 2.4 % of the exact ratio for n = 1); "
-                f"the exact bare-beam ratio gives β ≥ {_b(ex)} and the FE model with the head on the beam β ≥ {_b(fe_v)}.")
+                f"the exact bare-beam ratio gives β ≥ {_b(ex)} and the FE model with the head on the beam β ≥ "
+                f"{_b(fe_v)}.")
         if g.head_mass > 0 and fe_v is not None and cf_v is not None and not close(fe_v, cf_v, 0.01):
             text += (" With the head on the beam the ratio of the fundamental to its clamped value is not the "
                      "bare beam's, so the bare-beam ratio applied to the with-head frequency is "
@@ -131,6 +117,10 @@ def _comparison(study, ref) -> list[str]:
     return out
 
 
+def _settles(t: float) -> str:
+    return f"{t * 1e3:.3g} ms" if math.isfinite(t) else "— (does not settle)"
+
+
 def _settling_text(study, sb) -> list[str]:
     """What the settling bound is and how it was found."""
     req, p = study.requirements, study.point
@@ -140,8 +130,8 @@ def _settling_text(study, sb) -> list[str]:
             f"±{req.settling_band * 1e6:g} µm within {req.settling_time_limit * 1e3:g} ms after the command. "
             f"It holds for β in " + ", ".join(f"[{_b(lo)}, {_b(hi)}]" for lo, hi in sb.intervals)
             + (" (none)" if not sb.intervals else "") + f"; {n} simulated moves, bisection to 1e-5 in β/(1+β). "
-            f"At β = 0 the move settles in " + (f"{sb.at_beta_0 * 1e3:.3g} ms" if math.isfinite(sb.at_beta_0) else "— (does not settle)")
-            + ", with clamped joints (β = ∞) in " + (f"{sb.at_beta_inf * 1e3:.3g} ms" if math.isfinite(sb.at_beta_inf) else "— (does not settle)") + ".")
+            f"At β = 0 the move settles in " + _settles(sb.at_beta_0)
+            + ", with clamped joints (β = ∞) in " + _settles(sb.at_beta_inf) + ".")
     if sb.residual > 1e-2 * req.settling_time_limit:
         text += (f" The settling time jumps at the bound (by {sb.residual * 1e3:.3g} ms): the last exit from the band "
                  "moves to an earlier peak there, so the bound is where the requirement starts to hold, not a root.")
@@ -156,9 +146,11 @@ def req_accel(study) -> float:
     return study.requirements.acceleration
 
 
-def design_report(study, data: dict, cfg, figures: list[str]) -> str:
+def design_report(study, data: dict, figures: list[str]) -> str:
+    """report.md of a design study: the window, the bounds beside the paper's, the inputs, the
+    equations with their numbers, the design point and the ``figures`` (names)."""
     g, req, p, w = study.gantry, study.requirements, study.point, study.windows
-    L = [f"# {cfg.title}", "",
+    L = [f"# {study.title}", "",
          f"flexmotion {data['flexmotion_version']} — dual-drive gantry design after Park et al., "
          "KSME Int. J. 17(4), 2003 (the paper's Fig. 10 procedure). SI units; β = k l/(6EI).", ""]
     L += ["## Result", "",
@@ -169,8 +161,8 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
           "head position over the travel; the joint torque as |M_a| (Eqs. (11)–(12)) plus |M_δy| "
           "(Eq. (16)) at the abnormal mismatch, at the worse joint and head position.", ""]
     for win in (w["closed_form"], w["fe"]):
-        L += [f"- Note ({win.method}): {n}" for n in win.notes]
-    ref = cfg.reference.model_dump() if cfg.reference else {}
+        L += [f"- Note ({win.method}): {n}" for n in window_notes(win)]
+    ref = study.reference or {}
     L += ["| bound | requirement | " + " | ".join(METHOD_TITLES[n] for n in w) + (" | paper |" if ref else " |"),
           "|---|---|" + "---|" * len(w) + ("---|" if ref else "")]
     for k in bound_keys(study):
@@ -181,9 +173,9 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
         sb = study.settling_bound
         L += _settling_text(study, sb) + [""]
     for win in (w["closed_form"], w["fe"]):
-        for c in win.conflicts:
+        for c in conflict_lines(win):
             L.append(f"- Conflict ({win.method}): {c}")
-        for a in win.advice:
+        for a in advice_lines(win):
             L.append(f"  - {a}")
     if ref:
         L += ["", "## Where the corrected formulas change the paper's conclusions", ""]
@@ -194,42 +186,58 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
           "| quantity | value |", "|---|---|",
           f"| beam length l | {g.length:.6g} m |",
           f"| bending stiffness EI | {g.EI:.6g} N·m² |",
-          f"| beam mass per length m | {g.beam.mass_per_length:.6g} kg/m ({g.beam.mass_per_length * g.length:.4g} kg) |",
+          f"| beam mass per length m | {g.beam.mass_per_length:.6g} kg/m "
+          f"({g.beam.mass_per_length * g.length:.4g} kg) |",
           f"| head mass M | {g.head_mass:g} kg, travel ξ ∈ [{g.travel[0]:g}, {g.travel[1]:g}] |",
-          f"| clamped fundamental, bare / with head | {study.bare_clamped_fundamental_hz:.2f} Hz / {study.clamped_fundamental_hz:.2f} Hz |",
+          f"| clamped fundamental, bare / with head | {study.bare_clamped_fundamental_hz:.2f} Hz / "
+          f"{study.clamped_fundamental_hz:.2f} Hz |",
           f"| required bandwidth | {req.bandwidth_hz:g} Hz |",
-          f"| head-error limit at synchronous error, acceleration | {req.head_error_limit * 1e6:g} µm at {req.sync_error_normal * 1e6:g} µm, {req.acceleration:g} m/s² |",
+          f"| head-error limit at synchronous error, acceleration | {req.head_error_limit * 1e6:g} µm at "
+          f"{req.sync_error_normal * 1e6:g} µm, {req.acceleration:g} m/s² |",
           f"| torque limit at abnormal mismatch | {req.torque_limit:g} N·m at {req.mismatch_abnormal * 1e6:g} µm |"]
     if g.carriage is not None:
         c = g.carriage
-        L.append(f"| carriage d, e, s, h, c | {c.d:g}, {c.e:g}, {c.s:g}, {c.h:g}, {c.c:g} m; μ = {c.mu:g}, K_c = {c.K_c:g} 1/m |")
+        L.append(f"| carriage d, e, s, h, c | {c.d:g}, {c.e:g}, {c.s:g}, {c.h:g}, {c.c:g} m; μ = {c.mu:g}, K_c = "
+                 f"{c.K_c:g} 1/m |")
     L += ["", "Assumptions behind these numbers are written beside them in the input file.", ""]
     w_a, P_a = g.inertia_loads(req.acceleration)
     L += ["## Equations used, with the numbers", "",
           "| criterion | equation (corrected form) | value |", "|---|---|---|",
           "| bandwidth, Eq. (1) | $f_1 = f_0\\,(2/3)^2\\,[1 + \\tfrac12\\,6\\beta/(5+6\\beta)]^2$ | "
-          f"f₀ = {study.clamped_fundamental_hz:.2f} Hz; at β = {p.beta:.4g}: Eq. (1) {p.frequencies_harris_hz[0]:.2f} Hz, FE {p.frequencies_fe_hz[0]:.2f} Hz |",
-          "| exact frequency equation | symmetric: $6\\beta[\\tan(\\lambda/2)+\\tanh(\\lambda/2)] + 2\\lambda = 0$; antisymmetric: $2\\lambda\\tan(\\lambda/2) = 6\\beta[1-\\tan(\\lambda/2)/\\tanh(\\lambda/2)]$ | "
+          f"f₀ = {study.clamped_fundamental_hz:.2f} Hz; at β = {p.beta:.4g}: Eq. (1) {p.frequencies_harris_hz[0]:.2f} "
+          f"Hz, FE {p.frequencies_fe_hz[0]:.2f} Hz |",
+          "| exact frequency equation | symmetric: $6\\beta[\\tan(\\lambda/2)+\\tanh(\\lambda/2)] + 2\\lambda = 0$; "
+          "antisymmetric: $2\\lambda\\tan(\\lambda/2) = 6\\beta[1-\\tan(\\lambda/2)/\\tanh(\\lambda/2)]$ | "
           f"bare beam at β = {p.beta:.4g}: " + ", ".join(f"{f:.1f}" for f in p.frequencies_bare_exact_hz) + " Hz |",
-          "| inertial deflection, Eq. (2) | $\\delta_m = -\\frac{w_a l^4}{24EI}\\xi(1-\\xi)[\\frac{1}{1+3\\beta}+\\xi(1-\\xi)] - \\frac{P_a l^3}{3EI}\\xi^2(1-\\xi)^2[1-\\frac{\\beta}{1+\\beta}(\\frac{5+6\\beta}{2+6\\beta}-\\xi(1-\\xi))]$ | "
+          "| inertial deflection, Eq. (2) | $\\delta_m = "
+          "-\\frac{w_a l^4}{24EI}\\xi(1-\\xi)[\\frac{1}{1+3\\beta}+\\xi(1-\\xi)] - "
+          "\\frac{P_a l^3}{3EI}\\xi^2(1-\\xi)^2"
+          "[1-\\frac{\\beta}{1+\\beta}(\\frac{5+6\\beta}{2+6\\beta}-\\xi(1-\\xi))]$ | "
           f"w_a = {w_a:.4g} N/m, P_a = {P_a:.4g} N |",
-          "| influence functions, Eqs. (3)–(4) | $\\delta_1 = 1-\\xi-\\frac{\\beta}{1+\\beta}(3\\xi^2-2\\xi^3-\\xi)$, $\\delta_2 = 1-\\delta_1$ | |",
-          "| head error, Eq. (5) | $e_F = \\delta_1 e_1 + \\delta_2 e_2 + \\delta_m$, one end delayed by the synchronous error | "
+          "| influence functions, Eqs. (3)–(4) | $\\delta_1 = 1-\\xi-\\frac{\\beta}{1+\\beta}(3\\xi^2-2\\xi^3-\\xi)$, "
+          "$\\delta_2 = 1-\\delta_1$ | |",
+          "| head error, Eq. (5) | $e_F = \\delta_1 e_1 + \\delta_2 e_2 + \\delta_m$, one end delayed by the "
+          "synchronous error | "
           f"worst at β = {p.beta:.4g}: {p.head_error_cf * 1e6:.2f} µm (FE {p.head_error_fe * 1e6:.2f} µm) |",
           "| rotational error (Fig. 6) | $\\theta = \\frac{e_2-e_1}{l}\\,\\frac{1+6\\beta\\xi(1-\\xi)}{1+\\beta}$ | "
           f"worst {p.rotation_per_mismatch_max:.4g} rad per m of mismatch |",
-          "| joint moment, Eqs. (11)–(12) | $M_{a1} = \\frac{\\beta}{1+3\\beta}\\frac{w_a l^2}{4} + \\frac{\\beta}{(1+\\beta)(1+3\\beta)}\\{1+(1+3\\beta)(1-\\xi)\\}(1-\\xi)\\xi l P_a$ | |",
+          "| joint moment, Eqs. (11)–(12) | $M_{a1} = \\frac{\\beta}{1+3\\beta}\\frac{w_a l^2}{4} + "
+          "\\frac{\\beta}{(1+\\beta)(1+3\\beta)}\\{1+(1+3\\beta)(1-\\xi)\\}(1-\\xi)\\xi l P_a$ | |",
           "| mismatch moment, Eq. (16) | $M_{\\delta y} = EI\\,\\frac{\\beta}{1+\\beta}\\,\\frac{6\\delta_y}{l^2}$ | "
           f"worst total at β = {p.beta:.4g}: {p.joint_torque_cf:.1f} N·m (FE {p.joint_torque_fe:.1f} N·m) |"]
     if p.driving:
         d = p.driving
-        L += ["| driving force, Eqs. (21)–(22) | $F_{By} = \\frac{d}{d-2e\\mu}\\{R_a + \\mu(R_g + \\frac{2M_a}{d} + F_{LM} + \\frac{M_g-M_{LM}}{e})\\}$ (case i) | "
+        L += ["| driving force, Eqs. (21)–(22) | $F_{By} = "
+              "\\frac{d}{d-2e\\mu}\\{R_a + \\mu(R_g + \\frac{2M_a}{d} + F_{LM} + \\frac{M_g-M_{LM}}{e})\\}$ (case i) | "
               f"max {d['max_F_By_N']:.1f} N, cases: {', '.join(d['cases'])} |",
               "| self-locking, Eq. (23) | $d - 2e\\mu \\to 0$, $d - 2(e-s)\\mu \\to 0$ | "
               f"{d['denominators_m']['case_i']:.4g} m, {d['denominators_m']['case_ii']:.4g} m"
               f"{' — SELF-LOCKING' if d['self_locking'] else ' (no self-locking)'} |",
-              "| driving-force difference, Eq. (24) | $\\Delta F_{By} = \\frac{d}{d-2e\\mu}\\{(\\alpha+\\mu) + [\\frac{2\\alpha\\beta}{1+\\beta}(1+\\mu\\frac{l}{d}) + \\mu(2+K_c l)]\\xi(1-\\xi)\\}(1-2\\xi)P_g$ | "
-              f"max {d['max_difference_eq24_N']:.1f} N (equilibrium of both carriages: {d['max_difference_N']:.1f} N) |"]
+              "| driving-force difference, Eq. (24) | $\\Delta F_{By} = "
+              "\\frac{d}{d-2e\\mu}\\{(\\alpha+\\mu) + "
+              "[\\frac{2\\alpha\\beta}{1+\\beta}(1+\\mu\\frac{l}{d}) + \\mu(2+K_c l)]\\xi(1-\\xi)\\}(1-2\\xi)P_g$ | "
+              f"max {d['max_difference_eq24_N']:.1f} N "
+              f"(equilibrium of both carriages: {d['max_difference_N']:.1f} N) |"]
     feasible = w["fe"].feasible or w["closed_form"].feasible
     inside = feasible is not None and feasible[0] <= p.beta <= feasible[1]
     L += ["", f"## The design at β = {p.beta:.4g}" + ("" if inside else " (OUTSIDE the feasible window)"), "",
@@ -241,7 +249,7 @@ def design_report(study, data: dict, cfg, figures: list[str]) -> str:
         L += ["", "**Warnings**", ""] + [f"- {m}" for m in study.warnings]
     L += ["", "## Figures", ""]
     for name in figures:
-        L += [f"![{FIGURES[name]}]({name})", "", f"*{FIGURES[name]}*", ""]
+        L += [f"![{DESIGN_FIGURES[name]}]({name}.png)", "", f"*{DESIGN_FIGURES[name]}*", ""]
     L += ["## Errata of the printed paper", "",
           "See `docs/errata.md` in the flexmotion repository: E1 β = kl/(6EI) (the l was lost); "
           "E2 Eq. (1)'s normalisation for n > 1; E3 Eq. (2)'s head term needs ξ²(1−ξ)²; "

@@ -22,7 +22,28 @@ from ..gantry.carriage import driving_force_difference
 from ..gantry.design import ClosedFormMethod, DesignWindow, ExactRatioMethod, FEMethod, Requirements
 from ..gantry.system import Gantry
 
+__all__ = ["DESIGN_FIGURES", "design_bounds_figure", "design_figure_builders", "design_figures",
+           "driving_force_difference_figure", "error_map_figure", "frequency_ratio_figure", "head_error_figure",
+           "influence_functions_figure", "joint_moment_figure", "mode_table_figure", "rotational_error_figure",
+           "settling_bound_figure"]
+
 UM = 1e6  # m -> µm
+
+# The figures of a design run, by name (the file is NAME.png), with their captions: the one
+# list the report, DesignStudy.plot/save and the tests use.
+DESIGN_FIGURES = {
+    "fig04_frequency_ratio": "Fig. 4 - frequency ratio against the stiffness ratio: Eq. (1) (dashed), "
+                             "the exact frequency equation (solid), FE with the head (markers).",
+    "fig05_influence_functions": "Fig. 5 - displacement influence functions, Eqs. (3)-(4).",
+    "fig06_rotational_error": "Fig. 6 - rotation of the head per unit servo mismatch.",
+    "fig08_joint_moments": "Fig. 8 - head part of the joint-1 moment and the moment difference "
+                           "under the maximum acceleration, Eqs. (11)-(12).",
+    "fig09_driving_force_difference": "Fig. 9 - driving-force difference between the axes, Eq. (24).",
+    "fig11_head_error": "Fig. 11 - worst head position error, corrected Eqs. (2)-(5), with the limit.",
+    "design_bounds": "The three design criteria against beta with the bounds of each method.",
+    "settling_bound": "Settling time of the simulated move against beta (the bound search's samples) "
+                      "with the requirement and the settling bound.",
+}
 
 _BETA_LABEL = r"joint stiffness ratio $\beta = kl/6EI$"
 _XI_LABEL = r"head position $\xi = f/l$"
@@ -336,4 +357,75 @@ def settling_bound_figure(samples: Mapping[float, float], requirements: Requirem
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
     ax.set_title("Settling-time bound (simulated move)")
+    return fig
+
+
+# --- the figures of a design run, and of the modes and error tables ------------------------------
+
+def design_figure_builders(study) -> dict:
+    """The figures of a design study (a :class:`~flexmotion.gantry.study.DesignStudy`), by name
+    of :data:`DESIGN_FIGURES`, each as a function that draws it (Fig. 9 only with a carriage,
+    the settling bound only with a settling requirement); in the order they are written."""
+    g, req = study.gantry, study.requirements
+    figs = {
+        "fig04_frequency_ratio": lambda: frequency_ratio_figure(g, req),
+        "fig05_influence_functions": lambda: influence_functions_figure(),
+        "fig06_rotational_error": lambda: rotational_error_figure(g),
+        "fig08_joint_moments": lambda: joint_moment_figure(g, req),
+        "fig11_head_error": lambda: head_error_figure(g, req),
+        "design_bounds": lambda: design_bounds_figure(g, req, study.windows),
+    }
+    if g.carriage is not None:
+        figs["fig09_driving_force_difference"] = lambda: driving_force_difference_figure(g, req)
+    if study.settling_bound is not None:
+        figs["settling_bound"] = lambda: settling_bound_figure(study.settling_samples, req, study.settling_bound)
+    return figs
+
+
+def design_figures(study) -> dict[str, Figure]:
+    """Every figure of a design study, drawn: name (:data:`DESIGN_FIGURES`) -> Figure."""
+    return {name: build() for name, build in design_figure_builders(study).items()}
+
+
+def mode_table_figure(table) -> Figure:
+    """The natural frequencies of a :class:`~flexmotion.gantry.tables.ModeTable` against the
+    head position ξ: the FE model with the head (Sec. 3) at each β (markers and lines, one
+    colour per β), the bare beam's exact frequencies (dotted)."""
+    fig = Figure(figsize=(7.5, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    xi = np.asarray(table.xi)
+    for i, b in enumerate(table.betas):
+        colour = f"C{i % 10}"
+        fe_hz = np.asarray(table.fe_with_head_hz[i])
+        for k in range(fe_hz.shape[1]):
+            ax.plot(xi, fe_hz[:, k], "o-" if xi.size > 1 else "o", color=colour, ms=3,
+                    label=f"FE with head, {_beta_label(b)}" if k == 0 else None)
+            ax.axhline(table.bare_exact_hz[i][k], color=colour, ls=":", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel(_XI_LABEL)
+    ax.set_ylabel("natural frequency [Hz]")
+    ax.set_title("Natural frequencies against the head position (dotted: bare beam, exact)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    return fig
+
+
+def error_map_figure(emap) -> Figure:
+    """The head-error map of an :class:`~flexmotion.gantry.tables.ErrorMap` over the travel at
+    one β: the worst |e_F| of Eq. (5) (closed form, line; FE, markers) and the inertial
+    deflection δ_m of Eq. (2), in µm, with the limit."""
+    fig = Figure(figsize=(7.5, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    xi = np.asarray(emap.xi)
+    ax.plot(xi, UM * np.asarray(emap.worst_head_error_m), "-", color="k", label="worst |e_F|, Eq. (5)")
+    ax.plot(xi, UM * np.asarray(emap.worst_head_error_fe_m), "o", mfc="none", color="C3", label="worst |e_F|, FE")
+    ax.plot(xi, UM * np.abs(np.asarray(emap.inertial_deflection_m)), "--", color="C0",
+            label=r"|$\delta_m$|, inertial deflection, Eq. (2)")
+    ax.axhline(UM * emap.head_error_limit_m, color="C1", label=f"limit {emap.head_error_limit_m * UM:g} µm")
+    ax.set_xlabel(_XI_LABEL)
+    ax.set_ylabel("head error [µm]")
+    ax.set_title(f"Head error over the travel at {_beta_label(emap.beta)}: sync. error "
+                 f"{emap.sync_error_m * UM:g} µm, {emap.acceleration_m_s2:g} m/s²")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
     return fig

@@ -9,11 +9,19 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..gantry.dynamics import SimulationResult
 from ..gantry.response import spectrum_peaks
+from ..gantry.simulation_result import SimulationResult
 from ..gantry.sweep import SweepResult
 
+__all__ = ["SIMULATION_FIGURES", "SWEEP_FIGURES", "settling_figure", "simulation_figure_builders",
+           "simulation_figures", "sweep_figure", "time_histories_figure"]
+
 UM, MS = 1e6, 1e3
+
+# The figures of a simulated move and of a sweep, by name (the file is NAME.png): the one list
+# the results' plot/save and the tests use.
+SIMULATION_FIGURES = ("time_histories", "settling")
+SWEEP_FIGURES = ("sweep",)
 
 
 def _beta_text(beta: float) -> str:
@@ -155,3 +163,14 @@ def sweep_figure(sweep: SweepResult, title: str = "", settling_limit: float | No
             a.legend(fontsize="small")
     fig.suptitle((title + "\n" if title else "") + "the simulated move against the stiffness ratio")
     return fig
+
+
+def simulation_figure_builders(res: SimulationResult, title: str = "") -> dict:
+    """The figures of a simulated move by name (:data:`SIMULATION_FIGURES`), each as a function
+    that draws it."""
+    return {"time_histories": lambda: time_histories_figure(res, title), "settling": lambda: settling_figure(res)}
+
+
+def simulation_figures(res: SimulationResult, title: str = "") -> dict[str, Figure]:
+    """Every figure of a simulated move, drawn: name -> Figure."""
+    return {name: build() for name, build in simulation_figure_builders(res, title).items()}
