@@ -6,7 +6,7 @@ geometrically exact arm against cost, on the validation cases.
 For every case of ``benchmarks/validation/arm_cases.py`` and every basis variant of
 :data:`VARIANTS` (the same on every link) the reduced ``ArmModel`` is simulated under the
 case's joint torques from the case's start (at rest, static equilibrium at q0 with the joints
-held there: ``flexmotion.arm.simulate.simulate`` finds it) and its tip is compared with the
+held there: ``flexmotion.arm.simulation.simulate`` finds it) and its tip is compared with the
 geometrically exact ``ExactArm`` (default shapes, CVODES rtol 1e-10, atol 1e-12; run once per
 case and kept in memory) on the same output grid:
 
@@ -20,7 +20,7 @@ case and kept in memory) on the same output grid:
 
 Cost columns: the model's coordinates n = N + M (the direct OCP's compiled C grows steeply
 with them), f_max = ω_max/2π with ω_max = sqrt(max eig(K_ee, M_ee(q0, 0))) as
-``flexmotion.arm.solve.stiffest_mode_rad_s`` (the direct OCP's collocation step is
+``flexmotion.arm.methods.stiffest_mode_rad_s`` (the direct OCP's collocation step is
 h = 2/ω_max, its solve time grows with 1/h), and the reduced simulation's wall time (model
 build + ``simulate``; CVODES "auto": Adams below 100 Hz, BDF above).
 
@@ -31,9 +31,10 @@ Findings and the recommendation: docs/arm_basis.md.
 
 ``--quick``: four variants only (loaded 2, loaded 2 + M, loaded 1 + F,M, loaded 1 + F,M,q).
 ``--variants``: a comma-separated subset of the variant keys (``--list`` prints them).
-``--floor``: also the reduced model with a rich basis (:data:`RICH`; slow: n = 18 for two links, BDF): its
-difference to the exact arm is the floor of the second-order model (no basis goes below it),
-and every variant's difference to it is its basis error alone. ``--exact-cache FILE.npz``: keep the exact runs on disk too (re-used when the case data and
+``--floor``: also the reduced model with a rich basis (:data:`RICH`; slow: n = 18 for two links,
+BDF): its difference to the exact arm is the floor of the second-order model (no basis goes
+below it), and every variant's difference to it is its basis error alone.
+``--exact-cache FILE.npz``: keep the exact runs on disk too (re-used when the case data and
 settings match). ``--rtol/--atol``: the reduced simulation's tolerances (default 1e-9/1e-11).
 """
 
@@ -149,7 +150,7 @@ def build_model(case, v: Variant):
 
 
 def omega_max(model, q_r) -> float:
-    """sqrt(max eig(K_ee, M_ee)) at (q_r, 0) [rad/s] (solve.stiffest_mode_rad_s)."""
+    """sqrt(max eig(K_ee, M_ee)) at (q_r, 0) [rad/s] (methods.stiffest_mode_rad_s)."""
     N = model.n_joints
     q = np.concatenate([np.asarray(q_r, float), np.zeros(model.n_elastic)])
     M_ee = model.mass_matrix(q).full()[N:, N:]
@@ -158,7 +159,7 @@ def omega_max(model, q_r) -> float:
 
 def run_variant(case, v: Variant, ref: dict, rtol: float, atol: float, floor: dict | None = None,
                 jit: bool = False) -> dict:
-    from flexmotion.arm.simulate import simulate
+    from flexmotion.arm.simulation import simulate
     N = case.n_joints
     t0 = time.perf_counter()
     model = build_model(case, v)
@@ -182,7 +183,8 @@ def run_variant(case, v: Variant, ref: dict, rtol: float, atol: float, floor: di
     if floor is not None:
         db = np.linalg.norm(tip - floor["tip"], axis=1)
         basis_err = {"static": float(db[0]), "move": float(db[move].max()), "all": float(db.max())}
-    return {"tip": tip, "basis_err": basis_err, "variant": v, "n": model.n, "omega": w, "f_hz": w / (2 * np.pi), "h_ms": 2e3 / w,
+    return {"tip": tip, "basis_err": basis_err, "variant": v, "n": model.n,
+            "omega": w, "f_hz": w / (2 * np.pi), "h_ms": 2e3 / w,
             "static": float(d[0]), "move": float(d[move].max()), "all": float(d.max()),
             "hold": float(np.abs(hold - ref["hold"]).max()) if any(case.gravity) else None,
             "hold_tau": hold, "build_s": build_s, "sim_s": sim_s, "wall_s": build_s + sim_s,
@@ -209,7 +211,10 @@ def table(rows) -> str:
             continue
         hold = "–" if r["hold"] is None else f"{r['hold']:.2e}"
         b = r.get("basis_err")
-        be = "" if not floor else (" – |" if b is None else f" {_um(b['static'])} / {_um(b['move'])} / {_um(b['all'])} |")
+        if not floor:
+            be = ""
+        else:
+            be = " – |" if b is None else f" {_um(b['static'])} / {_um(b['move'])} / {_um(b['all'])} |"
         out.append(f"| {case} | {r['variant'].label} | {r['n']} | {r['f_hz']:.1f} | {r['h_ms']:.2f} | "
                    f"{_um(r['static'])} | {_um(r['move'])} | {_um(r['all'])} | {hold} |{be} {r['wall_s']:.1f} |")
     return "\n".join(out)

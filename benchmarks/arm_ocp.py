@@ -39,20 +39,18 @@ sys.path.insert(0, str(ROOT / "tests"))
 COLD = r"""
 import os, sys, time, json
 t0 = time.perf_counter()
-from flexmotion.io.arm_config import load_arm_config
-from flexmotion.arm.model import ArmModel
-from flexmotion.arm.solve import build_problem, make_solver, run_solver
+from flexmotion.io.arm_config import load_arm
+from flexmotion.arm.methods import make_method
 t_import = time.perf_counter()
-cfg = load_arm_config(sys.argv[1])
-model = ArmModel(cfg.link_specs(), cfg.options())
-ocp = build_problem(cfg, model)
+problem = load_arm(sys.argv[1]).problem()
+ocp = problem.ocp()
 t_model = time.perf_counter()
-solver = make_solver(ocp, "direct", cfg.ocp.direct)
+solver = make_method("direct", ocp, problem.options_for("direct"))
 t_solver = time.perf_counter()
-sol = run_solver(solver, "direct", cfg.ocp.direct)
+sol = solver.solve()
 t_solve = time.perf_counter()
 print(json.dumps({"import": t_import - t0, "model": t_model - t_import, "solver": t_solver - t_model,
-                  "solve": t_solve - t_solver, "total": t_solve - t0, "reused": solver.reused_build,
+                  "solve": t_solve - t_solver, "total": t_solve - t0, "reused": solver.solver.reused_build,
                   "iterations": sol.iterations, "cost": float(sol.cost), "status": sol.status}))
 """
 
@@ -87,10 +85,9 @@ def main(argv=None):
     ap.add_argument("--skip-ipopt", action="store_true")
     args = ap.parse_args(argv)
 
-    from flexmotion.arm.model import ArmModel
+    from flexmotion.arm.methods import make_method
     from flexmotion.arm.ocp import ArmOCP, interpolate
-    from flexmotion.arm.solve import build_problem, make_solver, run_solver
-    from flexmotion.io.arm_config import load_arm_config
+    from flexmotion.io.arm_config import load_arm
 
     config = Path(args.config)
     print(f"case: {config}")
@@ -104,25 +101,25 @@ def main(argv=None):
     print(f"  without the imports (the ≤ 3 s target): {c0['total'] - c0['import']:.2f} s empty cache, "
           f"{c1['total'] - c1['import']:.2f} s cached")
 
-    cfg = load_arm_config(config)
     t = time.perf_counter()
-    model = ArmModel(cfg.link_specs(), cfg.options())
-    ocp = build_problem(cfg, model)
+    problem = load_arm(config).problem()
+    model, ocp = problem.model, problem.ocp()
     t_model = time.perf_counter() - t
     t = time.perf_counter()
-    direct = make_solver(ocp, "direct", cfg.ocp.direct)
+    method = make_method("direct", ocp, problem.options_for("direct"))
+    direct = method.solver          # the DirectSolver: its grid and build
     t_direct_build = time.perf_counter() - t
     first = time.perf_counter()
-    sol_d = run_solver(direct, "direct", cfg.ocp.direct)
+    sol_d = method.solve()
     first = time.perf_counter() - first
-    warm, sol_d = best(lambda: run_solver(direct, "direct", cfg.ocp.direct), args.repeat)
+    warm, sol_d = best(lambda: method.solve(), args.repeat)
     # warm start: the solution of the same problem with weights 10 % higher
     w = ocp.weights
     near = ArmOCP(model, ocp.path, dataclasses.replace(w, position=tuple(1.1 * v for v in w.position),
                                                         velocity=tuple(1.1 * v for v in w.velocity)),
                   ocp.t_start, ocp.t_end, ocp.elbow_guess)
-    near_sol = make_solver(near, "direct", cfg.ocp.direct).solve()
-    warm_start, sol_ws = best(lambda: direct.solve(guess=near_sol.info["z"]), args.repeat)
+    near_sol = make_method("direct", near, problem.options_for("direct")).solve()
+    warm_start, sol_ws = best(lambda: method.solve(near_sol), args.repeat)
     print(f"\nmodel + problem build {t_model:.3f} s; direct solver build {t_direct_build:.3f} s "
           f"(cached C build reused: {direct.reused_build}); {direct.K} intervals, step {direct.h.max() * 1e3:.2f} ms")
     print(f"direct, first solve in this process   : {first:.4f} s, {sol_d.iterations} iterations")
@@ -141,10 +138,11 @@ def main(argv=None):
               f"{t_ip / warm:.0f}x the direct warm solve")
     if not args.skip_shooting:
         t = time.perf_counter()
-        shoot = make_solver(ocp, "shooting", cfg.ocp.shooting)
+        shoot = make_method("shooting", ocp, problem.options_for("shooting")).solver
         t_sb = time.perf_counter() - t
         t = time.perf_counter()
-        sol_s = run_solver(shoot, "shooting", cfg.ocp.shooting)
+        so = problem.options_for("shooting")
+        sol_s = shoot.solve(tol=so.tol, max_iter=so.max_iter, continuation=so.continuation)
         t_ss = time.perf_counter() - t
         rows.append(("shooting", t_ss, sol_s))
         print(f"shooting: build {t_sb:.2f} s, solve {t_ss:.2f} s, {sol_s.iterations} iterations, {sol_s.status}, "

@@ -81,14 +81,14 @@ def reduced_model(links, gravity, basis):
         return ArmModel(links, ArmOptions(gravity=tuple(gravity), static_shapes=DEFAULT_SHAPES))
     if basis == "old":
         links = [dataclasses.replace(s, n_modes=2) for s in links]
-        return ArmModel(links, ArmOptions(basis="loaded", gravity=tuple(gravity)))
+        return ArmModel(links, ArmOptions(basis="loaded", gravity=tuple(gravity), static_shapes=()))
     raise ValueError(basis)
 
 
 def run_reduced(case, basis, jit=False):
     from arm_exudyn import _quiet_c_output
 
-    from flexmotion.arm.simulate import simulate
+    from flexmotion.arm.simulation import simulate
     t0 = time.perf_counter()
     model = reduced_model(case.links, case.gravity, basis)
     with _quiet_c_output():

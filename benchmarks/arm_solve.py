@@ -67,7 +67,8 @@ def run_solve(example: str, out: Path, cache: Path, figures: bool) -> dict:
             "exact_build_s": timings.get("exact_build"), "verification_s": timings.get("verification"),
             "refine_iterations": ref.get("iterations"), "history": [h.get("verified_tip_error_max_m")
                                                                     for h in ref.get("history", [])],
-            "predicted_m": s.get("tip_error_max_m"), "verified_m": verified, "tolerance_m": s.get("tolerance_m"),
+            "predicted_m": s.get("reduced_model_tip_error_max_m"), "verified_m": verified,
+            "tolerance_m": s.get("tolerance_m"),
             "solve_total_s": sum(h.get("solve_time_s", 0.0) for h in ref.get("history", [])) or None}
 
 
@@ -127,8 +128,9 @@ def main(argv=None):
 
     print(f"\n## flexmotion arm solve (subprocess, --quiet{'' if args.figures else ' --no-figures'}; warm: best of "
           f"{repeat})\n")
-    print("| example | cache | wall s | solve s | build s | exact build s | verification s | refinement iter. | solves total s | other s | "
-          "predicted tip err um | verified tip err um (history) | tolerance um | exit | <= 10 s |")
+    print("| example | cache | wall s | solve s | build s | exact build s | verification s | refinement iter. "
+          "| solves total s | other s | predicted tip err um | verified tip err um (history) | tolerance um | exit "
+          "| <= 10 s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n, kind, r in rows:
         hist = ", ".join(_um(h) for h in r["history"])
@@ -136,8 +138,8 @@ def main(argv=None):
         known = sum(v or 0.0 for v in (solves, r["build_s"], r["exact_build_s"], r["verification_s"]))
         print(f"| {n} | {kind} | {r['wall_s']:.2f} | {_s(r['solve_s'])} | {_s(r['build_s'])} | "
               f"{_s(r['exact_build_s'])} | {_s(r['verification_s'])} | {_s(r['refine_iterations'], '{}')} | "
-              f"{_s(solves)} | {r['wall_s'] - known:.2f} | {_um(r['predicted_m'])} | {_um(r['verified_m'])} ({hist}) | {_um(r['tolerance_m'])} | {r['exit']} | "
-              f"{'met' if r['wall_s'] <= TARGET_S else 'NOT met'} |")
+              f"{_s(solves)} | {r['wall_s'] - known:.2f} | {_um(r['predicted_m'])} | {_um(r['verified_m'])} ({hist}) | "
+              f"{_um(r['tolerance_m'])} | {r['exit']} | {'met' if r['wall_s'] <= TARGET_S else 'NOT met'} |")
     print(f"\ntarget: a whole arm solve with verification and refinement <= {TARGET_S:g} s (wall time of the command). "
           "solve s: the kept solve; build s: the solver's build incl. the problem set-up; verification s: all "
           "exact-model simulations incl. the refinement's checks; solves total: every solve of the refinement; "

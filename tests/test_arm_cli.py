@@ -20,10 +20,12 @@ import pytest
 from cli_support import assert_bad_input, edit_toml, run, strict_json
 
 from flexmotion.cli import main
+from flexmotion.errors import InputError
+from flexmotion.io.arm_config import load_arm
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "arm_paper.toml"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-SIM_HEADER = "t,q1,q2,dq1,dq2,e1,e2,e3,tip_x,tip_y"   # 2 joints, 2 + 1 modes
+SIM_HEADER = "t_s,q1_rad,q2_rad,dq1_rad_s,dq2_rad_s,e1_m,e2_m,e3_m,tip_x_m,tip_y_m"   # 2 joints, 2 + 1 modes
 MANAGED = {"sim.csv", "sim.png", "sim.json", "run.json"}
 L1 = L2 = 0.75                                          # the example's link lengths [m]
 FAST = {"links.1.elements": "4", "links.2.elements": "4"}  # a quicker model for the runs
@@ -83,7 +85,8 @@ FILE_CASES = [
                  id="length-zero"),
     pytest.param(dict(set={"links.2.length": "0.0"}), "links.2.length", "greater than or equal to 0.001",
                  id="length-zero-link2"),
-    pytest.param(dict(set={"links.1.area": "-1"}), "links.1.area", "greater than or equal to 1e-10", id="area-negative"),
+    pytest.param(dict(set={"links.1.area": "-1"}), "links.1.area", "greater than or equal to 1e-10",
+                 id="area-negative"),
     pytest.param(dict(set={"links.2.second_moment": "0"}), "links.2.second_moment", "greater than or equal to 1e-24",
                  id="second_moment-zero"),
     pytest.param(dict(set={"links.1.density": "0"}), "links.1.density", "greater than or equal to 0.1",
@@ -113,7 +116,8 @@ FILE_CASES = [
     pytest.param(dict(add={"model.damping": "ratio = 0.1"}), "model.damping.ratio", "unknown key",
                  id="unknown-key-in-damping"),
     pytest.param(dict(add={"": "titel = 'x'"}), "titel", "unknown key", id="unknown-top-level-key"),
-    pytest.param(dict(set={"model.basis": '"foo"'}), "model.basis", "'loaded', 'locked' or 'cantilever'", id="basis-foo"),
+    pytest.param(dict(set={"model.basis": '"foo"'}), "model.basis", "'loaded', 'locked' or 'cantilever'",
+                 id="basis-foo"),
     pytest.param(dict(set={"model.damping.modal_ratio": "1.5"}), "model.damping.modal_ratio", "less than 1",
                  id="modal_ratio-1.5"),
     pytest.param(dict(set={"model.damping.modal_ratio": "-0.1"}), "model.damping.modal_ratio",
@@ -133,23 +137,30 @@ FILE_CASES = [
 
 
 @pytest.mark.parametrize("edits, key, problem", FILE_CASES)
-def test_simulate_bad_value_in_file(tmp_path, capsys, edits, key, problem):
+def test_the_loader_names_the_bad_value(tmp_path, edits, key, problem):
+    """load_arm: one line naming the file, then the key (``FILE: key: problem``,
+    ``FILE: key.<index>: ...`` or, from the cross-checks of the whole file, ``FILE: key has ...``)."""
     cfg = write_example(tmp_path, **edits)
-    torques = write_torques(tmp_path, GOOD_TORQUES)
-    out_dir = tmp_path / "out"
-    rc, out, err = run(sim_argv(cfg, torques, out_dir), capsys)
-    assert_bad_input(rc, out, err, names=key, problem=problem, out_path=out_dir)
-    # the key comes right after the file name: "FILE: key: problem", "FILE: key.<index>: ..."
-    # or, from the cross-checks of the whole file, "FILE: key has ..."
-    assert re.match(rf"flexmotion: error: {re.escape(str(cfg))}: {re.escape(key)}(\.\d+)?[: ]", err), err
+    with pytest.raises(InputError) as info:
+        load_arm(cfg)
+    message = str(info.value)
+    assert "\n" not in message and problem in message, message
+    assert re.match(rf"{re.escape(str(cfg))}: {re.escape(key)}(\.\d+)?[: ]", message), message
 
 
-@pytest.mark.parametrize("edits, key, problem", FILE_CASES)
-def test_rigid_torques_bad_value_in_file(tmp_path, capsys, edits, key, problem):
+@pytest.mark.parametrize("command", ["simulate", "rigid-torques"])
+@pytest.mark.parametrize("edits, key, problem", [FILE_CASES[0], FILE_CASES[-1]])
+def test_bad_value_in_file_through_the_commands(tmp_path, capsys, command, edits, key, problem):
+    """A few of the loader's cases through each command: exit 2, one line, nothing written."""
     cfg = write_example(tmp_path, **edits)
-    out_file = tmp_path / "torques.csv"
-    rc, out, err = run(["arm", "rigid-torques", cfg, "--out", out_file], capsys)
-    assert_bad_input(rc, out, err, names=key, problem=problem, out_path=out_file)
+    if command == "simulate":
+        out = tmp_path / "out"
+        argv = sim_argv(cfg, write_torques(tmp_path, GOOD_TORQUES), out)
+    else:
+        out = tmp_path / "torques.csv"
+        argv = ["arm", "rigid-torques", cfg, "--out", out]
+    rc, so, err = run(argv, capsys)
+    assert_bad_input(rc, so, err, names=key, problem=problem, out_path=out)
     assert re.match(rf"flexmotion: error: {re.escape(str(cfg))}: {re.escape(key)}(\.\d+)?[: ]", err), err
 
 
@@ -325,7 +336,7 @@ def test_rigid_torques_out_in_missing_folder(tmp_path, capsys):
     except OSError as exc:
         pytest.fail(f"uncaught {type(exc).__name__}: {exc}")
     if rc == 0:
-        assert read_csv(target)[0] == "t,tau1,tau2"
+        assert read_csv(target)[0] == "t_s,tau1_Nm,tau2_Nm"
     else:
         assert_bad_input(rc, out, err, names="--out", problem="", out_path=target)
 
@@ -364,7 +375,7 @@ def test_rigid_torques_csv(rigid_run):
     assert rc == 0, err
     assert "Traceback" not in err
     header, data = read_csv(out_file)
-    assert header == "t,tau1,tau2"
+    assert header == "t_s,tau1_Nm,tau2_Nm"
     assert data.shape[1] == 3
     # the example's move: t0 = 0.5, duration 1, t_after 1, dt = 0.002
     t = data[:, 0]
@@ -421,7 +432,8 @@ def test_simulate_writes_its_files(sim_run):
     np.testing.assert_allclose(data[:, 0], np.linspace(0.0, 0.3, 61), atol=1e-12)
     assert np.all(np.isfinite(data))
     assert not list(out_dir.parent.glob(".out.*")), "temporary folder left beside --out"
-    assert str(out_dir / "sim.csv") in out
+    # the command names every file it wrote (cli.common.wrote_line), in the order written
+    assert f"wrote 4 files to {out_dir}: sim.csv, sim.json, run.json and sim.png" in out
 
 
 def test_simulate_json_is_strict(sim_run):
@@ -550,7 +562,7 @@ def test_bad_rerun_keeps_previous_good_output(sim_run, tmp_path, capsys, edits, 
 
 
 def test_solver_failure_exits_1_and_keeps_previous_output(sim_run, tmp_path, capsys, monkeypatch):
-    from flexmotion.arm import simulate as sim_mod
+    from flexmotion.arm import simulation as sim_mod
     out_dir = _copy_of_good_output(sim_run, tmp_path)
     before = snapshot(out_dir)
 

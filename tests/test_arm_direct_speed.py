@@ -16,14 +16,16 @@ LINK1 = LinkSpec(0.75, 1.2e-4, 1.6e-10, 7800.0, 2.1e11, 2.0, 8.0e-4, 0.5, 2.0e-4
 LINK2 = LinkSpec(0.75, 0.9e-4, 0.675e-10, 7800.0, 2.1e11, 0.5, 2.0e-4, 0.5, 2.0e-4, n_elements=10, n_modes=1)
 START, END, ELBOW = (0.9, 0.3), (0.9, 0.8), (-0.5, 1.8)
 PAPER = Weights((1000.0,) * 2, (1000.0,) * 2, (1.0,) * 2)
+LINE = StraightPath(START, END, 0.5, 1.0)
 
 
-def problem(path=StraightPath(START, END, 0.5, 1.0), **options):
-    model = ArmModel([LINK1, LINK2], ArmOptions(**options))
+def problem(path=LINE, **options):
+    model = ArmModel([LINK1, LINK2], ArmOptions(**{"static_shapes": (), **options}))
     return ArmOCP(model, path, PAPER, 0.0, 2.5, ELBOW)
 
 
-@pytest.mark.parametrize("options, rel", [({}, 1e-10), ({"gravity": (0.0, -0.5), "static_shapes": ("tip_force",)}, 1e-8)])
+@pytest.mark.parametrize("options, rel", [({}, 1e-10),
+                                          ({"gravity": (0.0, -0.5), "static_shapes": ("tip_force",)}, 1e-8)])
 def test_two_stages_give_the_symbolic_solves_f_and_jacobians(options, rel):
     """At random states, controls and reference data (the nodes and midpoints of a solver),
     stage 1 + solve + stage 2 reproduce f, ∂f/∂x, ∂f/∂u, r, ∂r/∂x, ∂r/∂u of point_function.

@@ -346,7 +346,7 @@ def test_compiled_right_hand_side_agrees_with_the_interpreted_one(loop):
     arm's numbers folded in, open loop (Adams) and with a stiff joint PD loop (BDF with the
     compiled Newton Jacobian): within the tolerance bound, and in fact within 1e-9 m (the
     equations agree to round-off, so the two runs take almost the same steps)."""
-    from flexmotion.arm.simulate import JointFeedback
+    from flexmotion.arm.simulation import JointFeedback
     arm = ExactArm([LINK1, LINK2], gravity=(0.0, -9.81), shapes_per_link=3, damping_ratio=0.02)
     fb = None
     if loop == "pd":

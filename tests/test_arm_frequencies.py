@@ -31,7 +31,7 @@ def whole_arm_fe(joints_free: bool, n_elements: int = 300, n_modes: int = 3) -> 
 def arm_frequencies(modes1: int, modes2: int, basis: str = "loaded", n_elements: int = 20):
     links = [dataclasses.replace(LINK1, n_modes=modes1, n_elements=n_elements),
              dataclasses.replace(LINK2, n_modes=modes2, n_elements=n_elements)]
-    arm = ArmModel(links, ArmOptions(basis=basis))
+    arm = ArmModel(links, ArmOptions(static_shapes=(), basis=basis))
     M = arm.mass_matrix(np.zeros(arm.n)).full()
     K = np.zeros_like(M)
     K[2:, 2:] = arm.K_ee
@@ -83,7 +83,7 @@ def test_static_equilibrium_under_gravity_matches_whole_arm_fe():
     whole arm as a stepped cantilever under its weight in the beam core."""
     g = 0.05  # m/s², small enough for linear bending
     links = [dataclasses.replace(LINK1, n_modes=6, n_elements=20), dataclasses.replace(LINK2, n_modes=6, n_elements=20)]
-    arm = ArmModel(links, ArmOptions(gravity=(0.0, -g)))
+    arm = ArmModel(links, ArmOptions(static_shapes=(), gravity=(0.0, -g)))
     qe = arm.static_equilibrium([0.0, 0.0])
     tip = arm.tip(np.concatenate([[0.0, 0.0], qe])).full().ravel()
     a, b = LINK1, LINK2

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from flexmotion.arm.links import LinkSpec, reduce_link
 from flexmotion.arm.model import ArmModel, ArmOptions
-from flexmotion.arm.simulate import simulate
+from flexmotion.arm.simulation import simulate
 
 # Kim & Lee, Table 1
 LINK1 = LinkSpec(0.75, 1.2e-4, 1.6e-10, 7800.0, 2.1e11, 2.0, 8.0e-4, 0.5, 2.0e-4, n_elements=10, n_modes=2)
@@ -51,7 +51,7 @@ def rigid_two_link(l1: LinkSpec, l2: LinkSpec, g=(0.0, 0.0)):
 @pytest.mark.parametrize("gravity", [(0.0, 0.0), (0.0, -9.81)])
 def test_rigid_part_of_the_equations_is_the_rigid_two_link_arm(foreshortening, gravity):
     """At q_e = q̇_e = q̈_e = 0 the joint equation (2.1) is the rigid arm's, for any E."""
-    arm = ArmModel([LINK1, LINK2], ArmOptions(foreshortening=foreshortening, gravity=gravity))
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=(), foreshortening=foreshortening, gravity=gravity))
     M, c = rigid_two_link(LINK1, LINK2, gravity)
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -70,7 +70,7 @@ def test_stiff_links_simulate_as_the_rigid_arm():
     so the rigid limit is the same) keeps CVODES from resolving their undamped ringing, which
     took 18 s for the same answer to 1e-8 rad."""
     stiff = [dataclasses.replace(s, modulus=s.modulus * 1e6) for s in (LINK1, LINK2)]
-    arm = ArmModel(stiff, ArmOptions(damping_ratio=0.9))
+    arm = ArmModel(stiff, ArmOptions(static_shapes=(), damping_ratio=0.9))
     t_s = np.array([0.0, 0.3, 0.6, 1.0])
     tau_s = np.array([[0.0, 0.0], [2.0, -0.5], [-1.0, 0.8], [0.0, 0.0]])
     res = simulate(arm, t_s, tau_s, [0.2, 0.9], 1.0, 0.05, rtol=1e-10, atol=1e-12)
@@ -86,7 +86,7 @@ def test_stiff_links_simulate_as_the_rigid_arm():
 
 
 def test_undamped_free_motion_conserves_energy():
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     t_end = 5.0
     res = simulate(arm, [0.0], [[0.0, 0.0]], [0.3, 0.8], t_end, 0.01, rtol=1e-10, atol=1e-13,
                    qe0=[0.004, -0.0005, 0.003], qd0=[1.5, -2.0, 0.0, 0.0, 0.0])
@@ -102,14 +102,18 @@ def test_single_link_modes_are_cantilever_theory():
     spec = dataclasses.replace(LINK2, tip_inertia=0.0, n_elements=40, n_modes=1)
     lm = reduce_link(spec, "loaded", (spec.tip_mass, 0.0))
     r = spec.tip_mass / (spec.mass_per_length * spec.length)
-    lam = brentq(lambda x: 1 + np.cos(x) * np.cosh(x) + r * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x)), 0.3, 1.875)
+
+    def frequency_equation(x):      # cantilever with a tip mass ratio r, no tip inertia
+        return 1 + np.cos(x) * np.cosh(x) + r * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x))
+
+    lam = brentq(frequency_equation, 0.3, 1.875)
     f_exact = lam**2 * math.sqrt(spec.EI / (spec.mass_per_length * spec.length**4)) / (2 * math.pi)
     f_modal = math.sqrt(lm.K[0, 0] / lm.Mphi[0, 0]) / (2 * math.pi)
     assert f_modal == pytest.approx(f_exact, rel=1e-8)
 
 
 def test_partitioned_form_and_kinematics():
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     q = np.array([0.4, -0.7, 0.0, 0.0, 0.0])
     tip = arm.tip(q).full().ravel()
     expect = [0.75 * math.cos(0.4) + 0.75 * math.cos(-0.3), 0.75 * math.sin(0.4) + 0.75 * math.sin(-0.3)]
@@ -127,7 +131,7 @@ def test_partitioned_form_and_kinematics():
 
 
 def test_bdf_and_adams_integrators_agree():
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     t_s = np.array([0.0, 0.2, 0.5, 0.8])
     tau_s = np.array([[0.0, 0.0], [1.5, 0.2], [-1.0, -0.1], [0.0, 0.0]])
     a = simulate(arm, t_s, tau_s, [-0.5, 1.7], 1.0, 0.01, integrator="adams")
@@ -137,7 +141,7 @@ def test_bdf_and_adams_integrators_agree():
 
 
 def test_jit_compiled_equations_give_the_same_motion():
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     t_s = np.array([0.0, 0.2, 0.5])
     tau_s = np.array([[0.0, 0.0], [1.0, 0.1], [0.0, 0.0]])
     a = simulate(arm, t_s, tau_s, [-0.5, 1.7], 0.5, 0.01)
@@ -150,7 +154,7 @@ def test_modal_damping_ratio_is_each_links_own():
     equations alone) shows exactly that ratio in every kept mode."""
     spec = dataclasses.replace(LINK1, n_modes=2)
     zeta = 0.05
-    arm = ArmModel([spec], ArmOptions(damping_ratio=zeta))
+    arm = ArmModel([spec], ArmOptions(static_shapes=(), damping_ratio=zeta))
     M = arm.mass_matrix(np.zeros(arm.n)).full()[1:, 1:]
     n = arm.n_elastic
     A = np.block([[np.zeros((n, n)), np.eye(n)],

@@ -12,7 +12,7 @@ from flexmotion.arm.direct import DirectSolver
 from flexmotion.arm.links import LinkSpec
 from flexmotion.arm.model import ArmModel, ArmOptions
 from flexmotion.arm.ocp import ArmOCP, Weights, cost_of, interpolate, static_pose
-from flexmotion.arm.simulate import simulate
+from flexmotion.arm.simulation import simulate
 from flexmotion.arm.trajectory import PolylinePath, SplinePath, StraightPath
 
 LINK1 = LinkSpec(0.75, 1.2e-4, 1.6e-10, 7800.0, 2.1e11, 2.0, 8.0e-4, 0.5, 2.0e-4, n_elements=10, n_modes=2)
@@ -22,7 +22,7 @@ PAPER = Weights((1000.0,) * 2, (1000.0,) * 2, (1.0,) * 2)
 
 
 def paper_problem(weights=PAPER, links=(LINK1, LINK2), t_end=2.5, **options):
-    model = ArmModel(list(links), ArmOptions(**options))
+    model = ArmModel(list(links), ArmOptions(**{"static_shapes": (), **options}))
     return ArmOCP(model, StraightPath(START, END, 0.5, 1.0), weights, 0.0, t_end, ELBOW)
 
 
@@ -44,7 +44,7 @@ def test_static_pose_is_the_models_static_equilibrium_with_the_tip_on_target():
     """(2.6) solved as one Newton system equals the model's own static equilibrium (a
     separate solver, checked against cantilever theory in test_arm_model) at the joint angles
     it finds, and puts the sagged tip exactly on the target: the joints turn up to lift it."""
-    model = ArmModel([LINK1, LINK2], ArmOptions(gravity=(0.0, -0.5)))
+    model = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=(), gravity=(0.0, -0.5)))
     target = np.array(START)
     q_r, q_e = static_pose(model, target, ELBOW)
     assert np.allclose(q_e, model.static_equilibrium(q_r), rtol=1e-9, atol=1e-15)
@@ -121,7 +121,8 @@ def ipopt_hermite_simpson(ocp, t):
         xm = (X[:, k] + X[:, k + 1]) / 2 + h / 8 * (fa - fb)
         um = (U[:, k] + U[:, k + 1]) / 2
         g.append(X[:, k + 1] - X[:, k] - h / 6 * (fa + 4 * f(xm, um, p[2 * k + 1]) + fb))
-        J += h / 6 * (L(X[:, k], U[:, k], p[2 * k]) + 4 * L(xm, um, p[2 * k + 1]) + L(X[:, k + 1], U[:, k + 1], p[2 * k + 2]))
+        J += h / 6 * (L(X[:, k], U[:, k], p[2 * k]) + 4 * L(xm, um, p[2 * k + 1])
+                      + L(X[:, k + 1], U[:, k + 1], p[2 * k + 2]))
     nlp = ca.nlpsol("hs", "ipopt", {"x": z, "f": J, "g": ca.vertcat(*g)},
                     {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-12})
     out = nlp(x0=np.zeros(z.shape[0]), lbg=0, ubg=0)

@@ -142,14 +142,15 @@ def _resimulate_written_torques(tmp_path, capsys, config, folder) -> float:
         csv.writer(f).writerows([[head[c] for c in cols]] + data[:, cols].tolist())
     # from the solution's first joint angles: the static pose (2.6) with the sagging tip on the
     # path, not the rigid IK of move.start
-    q0 = ",".join(repr(float(v)) for v in data[0, [head.index(c) for c in head if c[0] == "q" and c[1:].isdigit()]])
+    joints = [head.index(c) for c in head if c[0] == "q" and c[1:].split("_")[0].isdigit()]     # q1_rad, q2_rad
+    q0 = ",".join(repr(float(v)) for v in data[0, joints])
     rc, _, err = run(["arm", "simulate", config, "--torques", torque_file, "--out", tmp_path / "sim",
                       "--model", "exact", "--dt-out", "0.001", "--q0", q0], capsys)
     assert rc == 0, err
     with open(tmp_path / "sim" / "sim.csv", newline="") as f:
         rows = list(csv.reader(f))
     head, sim = rows[0], np.array(rows[1:], float)
-    t, tip = sim[:, 0], sim[:, [head.index("tip_x"), head.index("tip_y")]]
+    t, tip = sim[:, 0], sim[:, [head.index("tip_x_m"), head.index("tip_y_m")]]
     from flexmotion.io.arm_config import load_arm_config
     mv = load_arm_config(config).move
     during = (t >= mv.t0) & (t <= mv.t0 + mv.duration)

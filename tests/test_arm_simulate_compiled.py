@@ -14,13 +14,14 @@ run is within G·w of the exact solution, so |x_compiled − x_interpreted| ≤ 
 w = rtol·max|x| + atol: 3.4e-7 here. (Observed difference: 0.)
 """
 
+
 import numpy as np
 import pytest
 
-import flexmotion.arm.simulate as sim
+from flexmotion.arm import simulation as sim
 from flexmotion.arm.links import LinkSpec
-from flexmotion.arm.model import ArmModel
-from flexmotion.arm.simulate import JointFeedback, simulate
+from flexmotion.arm.model import ArmModel, ArmOptions
+from flexmotion.arm.simulation import JointFeedback, simulate
 from flexmotion.arm.verify import pd_gains
 
 # Kim & Lee, Table 1 (2 + 1 modes: a quick build)
@@ -55,7 +56,7 @@ def assert_agree(a, b):
 
 def test_compiled_adams_open_loop_matches_interpreted_and_is_cached(sandbox):
     cwd, cache = sandbox
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     run = dict(rtol=RTOL, atol=ATOL, integrator="adams")
     a = simulate(arm, T_S, TAU_S, Q0, 1.0, 0.01, **run)
     b = simulate(arm, T_S, TAU_S, Q0, 1.0, 0.01, jit=True, **run)
@@ -66,7 +67,7 @@ def test_compiled_adams_open_loop_matches_interpreted_and_is_cached(sandbox):
     assert c.stats["cache_hit"] and c.stats["compiled"]
     assert np.array_equal(b.q, c.q)
     sim._COMPILED.clear()                # as a new process: the same model content, found on disk
-    d = simulate(ArmModel([LINK1, LINK2]), T_S, TAU_S, Q0, 1.0, 0.01, jit=True, **run)
+    d = simulate(ArmModel([LINK1, LINK2], ArmOptions(static_shapes=())), T_S, TAU_S, Q0, 1.0, 0.01, jit=True, **run)
     assert d.stats["cache_hit"] and np.array_equal(b.q, d.q)
     assert list(cwd.iterdir()) == []
     assert [p.suffix for p in cache.iterdir()] == [".so"]
@@ -74,7 +75,7 @@ def test_compiled_adams_open_loop_matches_interpreted_and_is_cached(sandbox):
 
 def test_compiled_bdf_with_joint_feedback_matches_interpreted(sandbox):
     cwd, cache = sandbox
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     t = np.linspace(0.0, 1.0, 21)
     q_ref = np.array(Q0) + np.outer(0.5 * (1 - np.cos(np.pi * t)), [0.3, -0.2])
     qd_ref = np.outer(0.5 * np.pi * np.sin(np.pi * t), [0.3, -0.2])
@@ -100,7 +101,7 @@ def test_without_a_working_compiler_falls_back_with_a_warning(sandbox, monkeypat
         monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     else:
         monkeypatch.setenv("CC", "false")
-    arm = ArmModel([LINK1, LINK2])
+    arm = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=()))
     a = simulate(arm, T_S, TAU_S, Q0, 0.3, 0.01, integrator="adams")
     with pytest.warns(RuntimeWarning, match="no compiled right-hand side"):
         b = simulate(arm, T_S, TAU_S, Q0, 0.3, 0.01, integrator="adams", jit=True)

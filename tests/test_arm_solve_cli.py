@@ -49,12 +49,12 @@ def test_solve_writes_the_trajectory_summary_and_figures(solved):
     rc, out = solved
     assert rc == 0
     head, data = read(out / "trajectory.csv")
-    assert head == ["t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "e1", "e2", "e3", "tau1", "tau2",
-                    "tip_x", "tip_y", "tipd_x", "tipd_y"]
+    assert head == ["t_s", "q1_rad", "q2_rad", "dq1_rad_s", "dq2_rad_s", "ddq1_rad_s2", "ddq2_rad_s2", "e1_m", "e2_m",
+                    "e3_m", "tau1_Nm", "tau2_Nm", "tip_x_m", "tip_y_m", "desired_tip_x_m", "desired_tip_y_m"]
     t = data[:, 0]
     assert t[0] == 0.0 and t[-1] == pytest.approx(1.1) and np.allclose(np.diff(t), 0.005)
     x, _, _ = straight_line(t, (0.9, 0.3), (0.9, 0.8), 0.2, 0.6)
-    assert np.abs(data[:, 14:16] - x).max() < 1e-12                    # tipd is the desired path
+    assert np.abs(data[:, 14:16] - x).max() < 1e-12                    # the desired path
     # dq is the derivative of q and ddq that of dq (central differences, O(h²))
     h = 0.005
     assert np.abs(np.gradient(data[:, 1:3], h, axis=0) - data[:, 3:5])[1:-1].max() < 1e-3 * np.abs(data[:, 3:5]).max()
@@ -72,6 +72,7 @@ def test_solve_writes_the_trajectory_summary_and_figures(solved):
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_precise_weights_beat_the_rigid_torques_twentyfold(tmp_path, capsys):
     """Eq. (3.8) weights from a 20 µm tolerance: the simulated tip error during the move is
     at most 1/20 of the rigid-model torques' (the model's own check; Exudyn in benchmarks/)."""
@@ -96,7 +97,8 @@ def test_a_polyline_through_a_via_point_is_followed(tmp_path, capsys):
     assert rc == 0, err
     s = strict_json((tmp_path / "o" / "summary.json").read_text())
     opt, rigid = s["verification"]["optimised"]["open_loop"], s["verification"]["non_optimised"]["open_loop"]
-    assert opt["tip_error_max_m"] < 1.5 * s["tip_error_max_m"] + 1e-6 and opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
+    assert opt["tip_error_max_m"] < 1.5 * s["tip_error_max_m"] + 1e-6
+    assert opt["tip_error_max_m"] < rigid["tip_error_max_m"] / 20
 
 
 def test_shooting_reaches_the_direct_optimum(tmp_path, capsys, solved):
@@ -134,7 +136,8 @@ def test_unconverged_exits_3_and_marks_the_outputs(tmp_path, capsys):
     assert summary["converged"] is False and summary["status"] == "iteration limit"
 
 
-BAD = [
+# bad input the loader finds (load_arm: one line naming the file and the key)
+BAD_FILE = [
     (dict(append="[ocp.tolerances]\nposition = 1e-5\nvelocity = 1e-3\nacceleration = 1.0\n"), "ocp", "not both"),
     (dict(remove=["ocp.control_weight"]), "control_weight", "required"),
     (dict(set={"ocp.position_weight": "-1.0"}), "ocp.position_weight", "greater than or equal to 1e-20"),
@@ -148,16 +151,33 @@ BAD = [
     (dict(add={"move": 'shape = "polyline"\nvia = [[0.9, 0.3]]'}), "via", "coincide"),
     (dict(add={"ocp": "direct = { step = -0.01 }"}), "ocp.direct.step", "greater than 0"),
     (dict(add={"ocp": "shooting = { legs = 1 }"}), "ocp.shooting.legs", "greater than or equal to 2"),
-    (dict(set={"move.end": "[2.0, 0.8]"}), "move", "out of reach"),
-    (dict(set={"move.start": "[-0.3, 0.3]", "move.end": "[0.3, -0.3]"}), "move", "singular"),  # through the base
-    (dict(remove=["move"]), "move", "required"),
     (dict(set={"move.dt": "0.05"}), "move", "dt: 0.05 s is too coarse"),
     (dict(remove=["move.elbow_guess"], append="[[links]]\nlength = 0.3\narea = 1e-4\nsecond_moment = 1e-10\n"
           "density = 7800.0\nmodulus = 2.1e11\nmodes = 1\n"), "move.redundancy", "not unique"),
+]
+# bad input found when the case is solved (through the command: exit 2, one line, nothing written)
+BAD = [
+    BAD_FILE[0], BAD_FILE[7],
+    (dict(set={"move.end": "[2.0, 0.8]"}), "move", "out of reach"),
+    (dict(set={"move.start": "[-0.3, 0.3]", "move.end": "[0.3, -0.3]"}), "move", "singular"),  # through the base
+    (dict(remove=["move"]), "move", "required"),
     (dict(remove=["ocp"]), "ocp", "required"),
     (dict(remove=["model.damping.modal_ratio"], add={"model.damping": "rayleigh = [0.0, 1e-5]"}),
      "model.damping.rayleigh", "no Rayleigh damping"),          # the exact model's verification
 ]
+
+
+@pytest.mark.parametrize("edits,name,problem", BAD_FILE)
+def test_the_loader_names_the_bad_value(tmp_path, edits, name, problem):
+    from flexmotion.errors import InputError
+    from flexmotion.io.arm_config import load_arm
+    edits = dict(edits)
+    cfg = config(tmp_path, set=edits.pop("set", None), **edits)
+    with pytest.raises(InputError) as info:
+        load_arm(cfg)
+    message = str(info.value)
+    assert message.startswith(f"{cfg}: ") and "\n" not in message and problem in message, message
+    assert name in message, message
 
 
 @pytest.mark.parametrize("edits,name,problem", BAD)
@@ -183,7 +203,7 @@ def test_unconverged_with_verification_on_skips_it_and_exits_3(tmp_path, capsys)
 
 def test_a_failed_verification_keeps_the_solution_and_says_so(tmp_path, capsys, monkeypatch):
     from flexmotion.arm import verify
-    from flexmotion.arm.simulate import SimulationError
+    from flexmotion.arm.simulation import SimulationError
 
     def fail(*args, **kwargs):
         raise SimulationError("CVODES gave up (CV_TOO_MUCH_WORK)")

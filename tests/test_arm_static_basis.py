@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from test_arm_model import LINK1, LINK2
 
-from flexmotion.arm.links import STATIC_LOADS, outboard_load, reduce_link
+from flexmotion.arm.links import RECOMMENDED_STATIC_SHAPES, STATIC_LOADS, outboard_load, reduce_link
 from flexmotion.arm.model import ArmModel, ArmOptions
 from flexmotion.beam import BeamModel, Section, elements
 from flexmotion.io.arm_config import parse_arm_config
@@ -132,7 +132,8 @@ def test_combined_basis_is_orthogonal_and_keeps_the_modes(basis):
         assert np.abs(A / np.outer(d, d) - np.eye(A.shape[0])).max() < 1e-10
     # the kept modes are the plain basis's, the added frequencies above them
     assert np.array_equal(aug.modal.shapes[:, :2], plain.modal.shapes)
-    assert np.array_equal(aug.scale[:2], plain.scale) and np.array_equal(aug.basis_frequencies_hz[:2], plain.basis_frequencies_hz)
+    assert np.array_equal(aug.scale[:2], plain.scale)
+    assert np.array_equal(aug.basis_frequencies_hz[:2], plain.basis_frequencies_hz)
     assert np.all(np.diff(aug.basis_frequencies_hz) > 0)
     # unit largest nodal deflection, positive at the tip
     w = aug._field(aug.modal.assembly.nodes, 0)
@@ -216,7 +217,8 @@ def test_one_link_arm_under_gravity_has_the_linear_statics(n_modes):
     _, w_fe, t_fe = fe_reference(spec, loads)
     assert w == pytest.approx(w_cf, rel=1e-9) and t == pytest.approx(t_cf, rel=1e-9)
     assert w == pytest.approx(w_fe, rel=1e-9) and t == pytest.approx(t_fe, rel=1e-9)
-    plain = ArmModel([dataclasses.replace(LINK1, n_modes=1)], ArmOptions(foreshortening=False, gravity=(0.0, -g)))
+    plain = ArmModel([dataclasses.replace(LINK1, n_modes=1)],
+                     ArmOptions(static_shapes=(), foreshortening=False, gravity=(0.0, -g)))
     (w0, t0), = _arm_tip_deflections(plain, [q1])
     assert abs(w0 / w_cf - 1) > 1e-4 and abs(t0 / t_cf - 1) > 1e-4
 
@@ -243,14 +245,14 @@ def test_two_link_arm_under_gravity_has_the_linear_statics(n_modes):
         _, w_fe, t_fe = fe_reference(spec, loads)
         assert w == pytest.approx(w_cf, rel=1e-9) and t == pytest.approx(t_cf, rel=1e-9)
         assert w == pytest.approx(w_fe, rel=1e-9) and t == pytest.approx(t_fe, rel=1e-9)
-    plain = ArmModel([LINK1, LINK2], ArmOptions(foreshortening=False, gravity=(0.0, -g)))   # 2 + 1 modes
+    plain = ArmModel([LINK1, LINK2], ArmOptions(static_shapes=(), foreshortening=False, gravity=(0.0, -g)))  # 2+1 modes
     for (w0, t0), spec, loads in zip(_arm_tip_deflections(plain, [0.0, 0.0]), (a, b), (loads1, loads2)):
         w_cf, t_cf = closed_form(spec, loads)
         assert abs(w0 / w_cf - 1) > 1e-4 and abs(t0 / t_cf - 1) > 1e-4
 
 
 def test_options_and_configuration():
-    assert ArmOptions().static_shapes == ()                      # the default is unchanged: modes only
+    assert ArmOptions().static_shapes == RECOMMENDED_STATIC_SHAPES      # the default: the configuration's
     assert ArmOptions(static_shapes=("uniform", "tip_force")).static_shapes == ("tip_force", "uniform")
     assert ArmOptions(static_shapes="tip_moment, linear").static_shapes == ("tip_moment", "linear")
     for bad in (("weight",), ("tip_force", "tip_force")):
@@ -263,7 +265,6 @@ def test_options_and_configuration():
     cfg = parse_arm_config({**data, "model": {"static_shapes": ["tip_moment", "uniform", "tip_force"]}})
     assert cfg.options().static_shapes == ("tip_force", "tip_moment", "uniform")
     # the configuration's default is the recommended set (docs/arm_basis.md); [] gives modes alone
-    from flexmotion.arm.links import RECOMMENDED_STATIC_SHAPES
     assert parse_arm_config(data).options().static_shapes == RECOMMENDED_STATIC_SHAPES
     assert parse_arm_config({**data, "model": {"static_shapes": []}}).options().static_shapes == ()
     with pytest.raises(InputError, match=r"model\.static_shapes.*'tip_force', 'tip_moment', 'uniform' or 'linear'"):

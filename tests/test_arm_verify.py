@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flexmotion.arm.model import ArmModel
-from flexmotion.arm.simulate import JointFeedback, hermite_function, simulate
+from flexmotion.arm.simulation import JointFeedback, hermite_function, simulate
 from flexmotion.arm.trajectory import rigid_ik, rigid_joint_trajectory, rigid_torques, straight_line
 from flexmotion.arm.verify import pd_gains, tracking_figures, verify_feedforward
 from flexmotion.io.arm_config import load_arm_config

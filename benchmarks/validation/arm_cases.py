@@ -74,7 +74,7 @@ def third_link():
 
 def _rigid_model(links, gravity):
     from flexmotion.arm.model import ArmModel, ArmOptions
-    return ArmModel(links, ArmOptions(gravity=tuple(gravity)))
+    return ArmModel(links, ArmOptions(gravity=tuple(gravity), static_shapes=()))
 
 
 def _task_space_case(name, description, links, gravity, start, end, t0, duration, t_after, guess):

@@ -103,12 +103,12 @@ def run_exact(case, shapes, rtol=1e-8, atol=1e-10):
 
 def run_reduced(case, modes=2, elements=20):
     from flexmotion.arm.model import ArmModel, ArmOptions
-    from flexmotion.arm.simulate import simulate
+    from flexmotion.arm.simulation import simulate
     links = [dataclasses.replace(s, n_modes=modes, n_elements=elements) for s in case.links]
     t0 = time.perf_counter()
     beta = OPTIONS["kelvin_voigt"]
     model = ArmModel(links, ArmOptions(basis="loaded", gravity=case.gravity,
-                                       rayleigh=None if beta is None else (0.0, float(beta))))
+                                       rayleigh=None if beta is None else (0.0, float(beta)), static_shapes=()))
     build_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     with _quiet_c_output():
@@ -168,9 +168,10 @@ def run_case(case, quick, ne, h, shapes_list):
     # ---- Exudyn reference and its convergence ---------------------------------------------------
     ref = run_exudyn(case, ne, h)
     out["exudyn"] = ref
-    print(f"  Exudyn reference {ne} el./link, {h * 1e3:g} ms: build {ref.detail['build_s']:.3f} s (incl. static solve), "
-          f"simulate {ref.detail['simulate_s']:.3f} s; max |w_i(l)| = "
-          f"{np.round(np.abs(ref.defl).max(0) * 1e3, 2).tolist()} mm, at t = 0 {np.round(ref.defl[0] * 1e3, 3).tolist()} mm")
+    print(f"  Exudyn reference {ne} el./link, {h * 1e3:g} ms: build {ref.detail['build_s']:.3f} s "
+          f"(incl. static solve), simulate {ref.detail['simulate_s']:.3f} s; max |w_i(l)| = "
+          f"{np.round(np.abs(ref.defl).max(0) * 1e3, 2).tolist()} mm, "
+          f"at t = 0 {np.round(ref.defl[0] * 1e3, 3).tolist()} mm")
     conv = {}
     if not quick:
         ladder = [("mesh x2", 2 * ne, h), ("step /2", ne, h / 2), ("both", 2 * ne, h / 2),
@@ -197,12 +198,12 @@ def run_case(case, quick, ne, h, shapes_list):
         Kr, rt, at = EXACT_REF
         own = run_exact(case, Kr, rt, at)
         print(f"  ExactArm against its own reference ({Kr} shapes/link, rtol {rt:g}, atol {at:g}: {own.wall_s:.3f} s)")
-        for K, r in exact.items():
+        for r in exact.values():
             c = compare(case, own, r)
             r.detail["self_error"] = c["all_max"]
             print(_line(r.label, c, r.wall_s))
     print("  ExactArm against the Exudyn reference")
-    for K, r in exact.items():
+    for r in exact.values():
         c = compare(case, ref, r)
         r.detail["vs_exudyn"] = c
         print(_line(r.label, c, r.wall_s, f" (CVODES {r.detail['integrator']} {r.detail['integrator_s']:.3f} s)"))
@@ -245,8 +246,8 @@ def _matched(res):
 def table(results, quick):
     from flexmotion.arm.exact import DEFAULT_SHAPES
     rows = ["| case | Exudyn ref: time s (discr. error um) | ExactArm K | exact vs Exudyn: move max / all max um | "
-            "exact time s | exact / Exudyn time | matched K: time s, ratio | reduced vs Exudyn: move max / all max um | "
-            "reduced time s | Exudyn / reduced time |",
+            "exact time s | exact / Exudyn time | matched K: time s, ratio | "
+            "reduced vs Exudyn: move max / all max um | reduced time s | Exudyn / reduced time |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         case, ref, red = res["case"], res["exudyn"], res["reduced"]
@@ -258,7 +259,8 @@ def table(results, quick):
         Km = _matched(res)
         m = "n/a" if Km is None else (f"K={Km}: {res['exact'][Km].wall_s:.2f} s, "
                                       f"{res['exact'][Km].wall_s / ref.wall_s:.2f}")
-        rows.append(f"| {case.name} | {ref.wall_s:.2f} ({err_s}) | {K} | {_um(c['move_max']):.2f} / {_um(c['all_max']):.2f} | "
+        rows.append(f"| {case.name} | {ref.wall_s:.2f} ({err_s}) | {K} | "
+                    f"{_um(c['move_max']):.2f} / {_um(c['all_max']):.2f} | "
                     f"{ex.wall_s:.2f} | {ex.wall_s / ref.wall_s:.2f} | {m} | {_um(cr['move_max']):.1f} / "
                     f"{_um(cr['all_max']):.1f} | {red.wall_s:.2f} | {ref.wall_s / red.wall_s:.1f} |")
     return "\n".join(rows)
@@ -285,8 +287,9 @@ def main(argv=None):
     t0 = time.perf_counter()
     results = [run_case(c, args.quick, args.elements, args.step, shapes) for c in selected.values()]
     damp = "undamped" if args.kelvin_voigt is None else f"Kelvin-Voigt beta = {args.kelvin_voigt:g} s in all models"
-    print(f"\nSummary ({damp}; tip of the last link; Exudyn reference {args.elements} el./link, {args.step * 1e3:g} ms; "
-          f"target |exact - Exudyn| <= {TARGET_UM:g} um; wall times = model build + simulation):\n")
+    print(f"\nSummary ({damp}; tip of the last link; Exudyn reference {args.elements} el./link, "
+          f"{args.step * 1e3:g} ms; target |exact - Exudyn| <= {TARGET_UM:g} um; "
+          "wall times = model build + simulation):\n")
     print(table(results, args.quick))
     bad = [r["case"].name for r in results
            if _um(r["exact"][max(r["exact"])].detail["vs_exudyn"]["all_max"]) > TARGET_UM]

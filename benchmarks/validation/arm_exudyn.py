@@ -166,12 +166,15 @@ def _build_arm(links, q0, n_elements, order, modulus_factor, gravity, initial=No
                 mbs.SetNodeParameter(node, "initialCoordinates", [float(v) for v in uk])
     bodies = []
     for nodes, spec in zip(chains, links):
-        bodies.append(mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia, nodeNumber=nodes[0])))
-        bodies.append(mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia, nodeNumber=nodes[-1])))
+        bodies.append(mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia,
+                                                          nodeNumber=nodes[0])))
+        bodies.append(mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia,
+                                                          nodeNumber=nodes[-1])))
     m_ground = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
     outer = [m_ground] + [mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=nodes[-1])) for nodes in chains[:-1]]
     for m_out, nodes in zip(outer, chains):
-        mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_out, mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=nodes[0]))]))
+        m_hub = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=nodes[0]))
+        mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[m_out, m_hub]))
 
     if tau is not None:
         # Joint torques: τ_i on hub i, −τ_i on link i−1's tip node (tip body i−1), ground for i = 1.
@@ -196,7 +199,7 @@ def _build_arm(links, q0, n_elements, order, modulus_factor, gravity, initial=No
     if lock:
         gnode = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
         prev = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=gnode, coordinate=0))
-        for i, nodes in enumerate(chains):
+        for nodes in chains:
             hub = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=2))
             # hub i's rotation displacement equals that of link i−1's tip (of ground): the
             # relative angle stays q0_i, the reference pose's.
@@ -418,7 +421,7 @@ class FlexRun:
 
 def run_flexmotion(name, links, options, t_samples, tau_samples, q0, t_end, dt_out) -> FlexRun:
     from flexmotion.arm.model import ArmModel
-    from flexmotion.arm.simulate import simulate
+    from flexmotion.arm.simulation import simulate
     t0 = time.perf_counter()
     model = ArmModel(links, options)
     build_s = time.perf_counter() - t0
@@ -492,7 +495,8 @@ def exudyn_arm_frequencies(links, q0, n_elements, n=6):
         mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.hub_mass, inertia=spec.hub_inertia, nodeNumber=nodes[0]))
         mbs.AddObject(eii.ObjectRigidBody2D(mass=spec.tip_mass, inertia=spec.tip_inertia, nodeNumber=nodes[-1]))
     mg = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
-    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mg, mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[0]))]))
+    m_hub1 = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[0]))
+    mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mg, m_hub1]))
     mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n1[-1])),
                                                            mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=n2[0]))]))
     mbs.Assemble()
@@ -561,7 +565,7 @@ def diagnostics(cfg, t_s, tau_s, q0, t_end, dt_out, move, n_el, step):
     rotary inertia in the 'loaded' basis, and the mass matrix at large deflection."""
     import flexmotion.arm.model as fm_model
     from flexmotion.arm.model import ArmModel
-    from flexmotion.arm.simulate import SimulationError, simulate
+    from flexmotion.arm.simulation import SimulationError, simulate
     links, opt = cfg.link_specs(), cfg.options()
 
     print("\n[diag 1] error order: links E x k, flexmotion 6+6 (20 el.) vs Exudyn; a model exact to 2nd order in the")
@@ -571,9 +575,9 @@ def diagnostics(cfg, t_s, tau_s, q0, t_end, dt_out, move, n_el, step):
         ex = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n_el, step, lk)
         fr = run_flexmotion(f"E x {k}", _with_modes(lk, 6, 6, 20), opt, t_s, tau_s, q0, t_end, dt_out)
         mx, _ = path_difference(ex.t, fr.tip, ex.tip)
-        print(f"  E x {k:3.1f}: max |w1(l)| {np.abs(ex.tip_deflection[:, 0]).max() * 1e3:6.2f} mm; tip error {mx * 1e6:7.2f} um; "
-              f"max |dq1| {np.abs(fr.q - ex.q)[:, 0].max() * 1e3:6.3f} mrad; max |dw1(l)| "
-              f"{np.abs(fr.tip_deflection - ex.tip_deflection)[:, 0].max() * 1e3:6.3f} mm")
+        print(f"  E x {k:3.1f}: max |w1(l)| {np.abs(ex.tip_deflection[:, 0]).max() * 1e3:6.2f} mm; "
+              f"tip error {mx * 1e6:7.2f} um; max |dq1| {np.abs(fr.q - ex.q)[:, 0].max() * 1e3:6.3f} mrad; "
+              f"max |dw1(l)| {np.abs(fr.tip_deflection - ex.tip_deflection)[:, 0].max() * 1e3:6.3f} mm")
 
     print("\n[diag 2] 'loaded' basis: link 1 is loaded with the outboard rotary inertia about its tip for a locked")
     print("         elbow; the arm's elbow is torque-driven (free). Same run with mass-only outboard loading")
@@ -581,15 +585,17 @@ def diagnostics(cfg, t_s, tau_s, q0, t_end, dt_out, move, n_el, step):
     ref = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n_el, step, links)
     print(f"    outboard load on link 1: {fm_model.outboard_load(links, 0)} (kg, kg m^2 about the tip)")
     print(_TABLE_HEAD)
-    rows = [("loaded (as is), 2+1", links, opt), ("cantilever, 2+1", links, dataclasses.replace(opt, basis="cantilever")),
+    rows = [("loaded (as is), 2+1", links, opt),
+            ("cantilever, 2+1", links, dataclasses.replace(opt, basis="cantilever")),
             ("loaded (as is), 2+2", _with_modes(links, 2, 2, 10), opt),
             ("cantilever, 2+2", _with_modes(links, 2, 2, 10), dataclasses.replace(opt, basis="cantilever"))]
     for name, lk, o in rows:
         print(_compare_line(name, run_flexmotion(name, lk, o, t_s, tau_s, q0, t_end, dt_out), ref, ref.t, move))
     original = fm_model.outboard_load
-    fm_model.outboard_load = lambda lks, i: (original(lks, i)[0], lks[i].tip_inertia)
+    fm_model.outboard_load = lambda lks, i, *basis: (original(lks, i, *basis)[0], lks[i].tip_inertia)
     try:
-        for name, lk in (("loaded, mass-only outboard, 2+1", links), ("loaded, mass-only outboard, 2+2", _with_modes(links, 2, 2, 10))):
+        for name, lk in (("loaded, mass-only outboard, 2+1", links),
+                         ("loaded, mass-only outboard, 2+2", _with_modes(links, 2, 2, 10))):
             fr = run_flexmotion(name, lk, opt, t_s, tau_s, q0, t_end, dt_out)
             print(_compare_line(name, fr, ref, ref.t, move))
         print("    free-joint arm frequencies, mass-only 2+2 [Hz]:",
@@ -617,7 +623,9 @@ def diagnostics(cfg, t_s, tau_s, q0, t_end, dt_out, move, n_el, step):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--torques", default=None, help="CSV t,tau1,tau2 (default: compute as `flexmotion arm rigid-torques`)")
+    ap.add_argument("--torques", default=None,
+                    help="CSV t_s,tau1_Nm,tau2_Nm as `flexmotion arm rigid-torques` writes it (the older t,tau1,tau2 "
+                         "is read too; default: computed in-process as that command does)")
     ap.add_argument("--elements", type=int, default=8, help="quadratic Exudyn elements per link (reference run)")
     ap.add_argument("--step", type=float, default=2.5e-4, help="Exudyn time step [s] (reference run)")
     ap.add_argument("--skip-checks", action="store_true", help="skip the independent checks (a), (b)")
@@ -642,12 +650,13 @@ def main(argv=None):
             for n in (4, ne):
                 f_t, f_eig, amp = exudyn_cantilever_frequency(spec, n)
                 print(f"  link {i + 1}, {n:2d} el.: theory {theory:.5f} Hz | Exudyn free vibration {f_t:.5f} Hz "
-                      f"({(f_t / theory - 1) * 100:+.4f} %), linearised {f_eig[0]:.5f} Hz ({(f_eig[0] / theory - 1) * 100:+.4f} %)"
-                      f"; tip amplitude {amp * 1e6:.0f} um")
+                      f"({(f_t / theory - 1) * 100:+.4f} %), linearised {f_eig[0]:.5f} Hz "
+                      f"({(f_eig[0] / theory - 1) * 100:+.4f} %); tip amplitude {amp * 1e6:.0f} um")
         print("\n(b) links with E x 1e4 under the same torques vs closed-form rigid two-link arm (scipy DOP853)")
         t_r, tip_r, q_r = rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)
         s = np.clip((t_r - mv.t0) / mv.duration, 0, 1)
-        line = np.array(mv.start) + (np.array(mv.end) - np.array(mv.start)) * (s - np.sin(2 * np.pi * s) / (2 * np.pi))[:, None]
+        profile = s - np.sin(2 * np.pi * s) / (2 * np.pi)            # cycloidal, Eq. (4.4)
+        line = np.array(mv.start) + (np.array(mv.end) - np.array(mv.start)) * profile[:, None]
         mx, rms = path_difference(t_r, tip_r, line)
         print(f"  rigid arm vs the planned straight line: max {_mm(mx)} mm, RMS {_mm(rms)} mm (torque/IK conventions)")
         stiff = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, ne, 1e-3, links, modulus_factor=1e4)
@@ -659,8 +668,9 @@ def main(argv=None):
     # ---- Exudyn reference and its convergence ---------------------------------------------------
     print("\nExudyn reference: geometrically exact 2D beams (3-node elements), generalized-alpha rho_inf = 0.9")
     runs = {}
-    for key, n, hh, solver in (("ref", ne, h, "alpha"), ("mesh x2", 2 * ne, h, "alpha"), ("step /2", ne, h / 2, "alpha"),
-                               ("trapez.", ne, h, "trapezoidal"), ("1 ms", ne, 1e-3, "alpha")):
+    for key, n, hh, solver in (("ref", ne, h, "alpha"), ("mesh x2", 2 * ne, h, "alpha"),
+                               ("step /2", ne, h / 2, "alpha"), ("trapez.", ne, h, "trapezoidal"),
+                               ("1 ms", ne, 1e-3, "alpha")):
         r = simulate_exudyn(t_s, tau_s, q0, t_end, dt_out, n, hh, links, solver=solver)
         runs[key] = r
         print(f"  {key:8s}: {n:3d} el./link, step {hh * 1e3:5.3f} ms, {solver:11s}: build {r.build_s:6.3f} s, "
@@ -672,14 +682,16 @@ def main(argv=None):
         r = runs[key]
         mxm, rmsm = path_difference(t, r.tip, ref.tip, move)
         mxa, rmsa = path_difference(t, r.tip, ref.tip)
-        print(f"    {key:8s}: tip move max {mxm * 1e6:7.3f} um RMS {rmsm * 1e6:7.3f} um | 0-{t_end:g} s max {mxa * 1e6:7.3f} um "
-              f"RMS {rmsa * 1e6:7.3f} um | max|dq| {np.abs(r.q - ref.q).max() * 1e3:.3f} mrad, "
+        print(f"    {key:8s}: tip move max {mxm * 1e6:7.3f} um RMS {rmsm * 1e6:7.3f} um | "
+              f"0-{t_end:g} s max {mxa * 1e6:7.3f} um RMS {rmsa * 1e6:7.3f} um | "
+              f"max|dq| {np.abs(r.q - ref.q).max() * 1e3:.3f} mrad, "
               f"max|dw| {np.abs(r.tip_deflection - ref.tip_deflection).max() * 1e3:.3f} mm")
     print(f"  max link tip deflection in the hub frame: link 1 {np.abs(ref.tip_deflection[:, 0]).max() * 1e3:.2f} mm, "
           f"link 2 {np.abs(ref.tip_deflection[:, 1]).max() * 1e3:.2f} mm")
     t_r, tip_r, _ = rigid_two_link(links, t_s, tau_s, q0, t_end, dt_out)
     rd = path_difference(t, ref.tip, tip_r, move)
-    print(f"  for scale: flexible (Exudyn) vs rigid arm tip, during the move: max {rd[0] * 1e3:.3f} mm, RMS {rd[1] * 1e3:.3f} mm")
+    print(f"  for scale: flexible (Exudyn) vs rigid arm tip, during the move: max {rd[0] * 1e3:.3f} mm, "
+          f"RMS {rd[1] * 1e3:.3f} mm")
 
     # ---- flexmotion variants ---------------------------------------------------------------------
     base = cfg.options()

@@ -5,9 +5,11 @@
     .venv/bin/python benchmarks/validation/arm_ocp_exudyn.py CONFIG.toml OUTDIR --write-rigid-sanity
 
 A model checked only against itself proves little. This script takes the joint torques that
-`flexmotion arm solve CONFIG.toml --out OUTDIR` wrote to OUTDIR/trajectory.csv (columns t,
-q1..qN, dq1..dqN, ddq1..ddqN, e1..eM, tau1..tauN, tip_x, tip_y, tipd_x, tipd_y on a uniform grid
-over the optimisation horizon [t0⁻, tf⁺], t from 0) and runs them through the geometrically exact
+`flexmotion arm solve CONFIG.toml --out OUTDIR` wrote to OUTDIR/trajectory.csv (columns t_s,
+q1_rad..qN_rad, dq1_rad_s.., ddq1_rad_s2.., e1_m..eM_m, tau1_Nm..tauN_Nm, tip_x_m, tip_y_m,
+desired_tip_x_m, desired_tip_y_m on a uniform grid over the optimisation horizon [t0⁻, tf⁺], t_s
+from 0; a CSV written before the units, t, q1.., tau1.., tip_x, tip_y, tipd_x, tipd_y, is read
+too) and runs them through the geometrically exact
 Exudyn arm of ``arm_exudyn.py``, open loop, from the CSV's first state (at rest, undeformed: the
 static equilibrium (2.6) of Kim & Lee with zero gravity). It does the same with the paper's
 "non-optimised" case of Fig. 8: the rigid-IK joint trajectory of the same desired path (Eq. (3.1))
@@ -16,7 +18,7 @@ start. For both it reports the tip error against the desired path: max and RMS d
 motion [move.t0, move.t0 + move.duration], max before it, and the residual vibration after it
 (max and RMS of |tip − end point| up to the end of the horizon, or of --t-end). It also compares
 the flexmotion model with Exudyn under the same torques: the solver's own predicted tip (CSV
-tip_x, tip_y) and flexmotion's forward simulation (the model-error part of the budget).
+tip_x_m, tip_y_m) and flexmotion's forward simulation (the model-error part of the budget).
 
 --write-rigid-sanity writes a synthetic OUTDIR/trajectory.csv instead of reading one: the
 rigid-IK trajectory with e ≡ 0 and the rigid torques as tau, on the [move] grid (dt), and then
@@ -50,7 +52,7 @@ from flexmotion.io.errors import InputError  # noqa: E402  (one line, exit statu
 DEFAULT_ELEMENTS = 8          # quadratic elements per link (arm_exudyn.py's converged reference)
 DEFAULT_STEP = 2.5e-4         # s
 REST_TOL = 1e-6               # |dq(0)| [rad/s] and |e(0)| [m] that still count as "at rest, undeformed"
-PATH_TOL = 1e-6               # |tipd − straight line of [move]| [m] (the CSV has 12 digits)
+PATH_TOL = 1e-6               # |desired tip − path of [move]| [m] (the CSV has 12 digits)
 FINE_STEP = 1e-3             # s: evaluation step of the simulated tips (at most)
 AIM_RATIO = 20.0              # issue: optimised tip error during the motion <= 1/20 of non-optimised
 
@@ -85,29 +87,63 @@ def load_config(path):
     return cfg, ArmModel(cfg.link_specs(), cfg.options())
 
 
+# trajectory.csv's columns (flexmotion.arm.SolveResult.columns): the unit of each family, and the
+# names written before the units (issue 11), when tipd_x, tipd_y held the desired tip position
+UNITS = {"q": "_rad", "dq": "_rad_s", "ddq": "_rad_s2", "e": "_m", "tau": "_Nm"}
+TIP = ("tip_x_m", "tip_y_m", "desired_tip_x_m", "desired_tip_y_m")
+LEGACY_TIP = ("tip_x", "tip_y", "tipd_x", "tipd_y")
+
+
+def trajectory_columns(n_joints, n_modes, legacy=False):
+    """{"t": name, "q": [names], "dq", "ddq", "e", "tau", "tip": [x, y], "desired": [x, y]}: the
+    columns of trajectory.csv for N joints and M modes, as written now (t_s, q1_rad, …) or, with
+    ``legacy``, as written before the units (t, q1, …, tipd_x, tipd_y)."""
+    groups = {"q": n_joints, "dq": n_joints, "ddq": n_joints, "e": n_modes, "tau": n_joints}
+    names = {"t": "t" if legacy else "t_s"}
+    for g, k in groups.items():
+        names[g] = [f"{g}{i + 1}{'' if legacy else UNITS[g]}" for i in range(k)]
+    tip = LEGACY_TIP if legacy else TIP
+    names["tip"], names["desired"] = list(tip[:2]), list(tip[2:])
+    return names
+
+
+def _flat(names):
+    return [names["t"]] + [n for g in ("q", "dq", "ddq", "e", "tau", "tip", "desired") for n in names[g]]
+
+
 def _family(name):
-    m = re.fullmatch(r"(q|dq|ddq|e|tau)(\d+)", name)
-    return (m.group(1), int(m.group(2))) if m else (None, None)
+    """("q", 3) for q3_rad (or the older q3), (None, None) for a column of no joint or mode family."""
+    m = re.fullmatch(r"(q|dq|ddq|e|tau)(\d+)(_rad|_rad_s|_rad_s2|_m|_Nm)?", name)
+    if m is None or m.group(3) not in (None, UNITS[m.group(1)]):
+        return None, None
+    return m.group(1), int(m.group(2))
 
 
 def load_trajectory(path, n_joints, n_modes):
     """trajectory.csv as a dict of arrays: t (n_t,), q, dq, ddq, tau (n_t, N), e (n_t, M),
-    tip, tipd (n_t, 2). Columns other than these families are ignored (and listed)."""
+    tip, desired (n_t, 2); "names": the CSV's column names of each (:func:`trajectory_columns`).
+    The current headers (t_s, q1_rad, …) or, for a CSV written before the units, the older
+    ones (t, q1, …, tipd_x, tipd_y). Columns other than these families are ignored (and listed)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file (run `flexmotion arm solve ... --out {path.parent}` first)")
     header, body = csv_rows(path)
     N, M = n_joints, n_modes
-    groups = {"q": N, "dq": N, "ddq": N, "e": M, "tau": N}
-    need = ["t"] + [f"{g}{i + 1}" for g, k in groups.items() for i in range(k)] + ["tip_x", "tip_y", "tipd_x", "tipd_y"]
+    legacy = "t_s" not in header and "t" in header
+    names = trajectory_columns(N, M, legacy)
+    need = _flat(names)
     for name in need:
         if name not in header:
-            raise InputError(f"{path}: column {name} is missing (the config has {N} joints and {M} modes; need "
-                             f"t, q1..q{N}, dq.., ddq.., e1..e{M}, tau1..tau{N}, tip_x, tip_y, tipd_x, tipd_y)")
+            want = ("t, q1..q{N}, dq.., ddq.., e1..e{M}, tau1..tau{N}, tip_x, tip_y, tipd_x, tipd_y" if legacy else
+                    "t_s, q1_rad..q{N}_rad, dq.._rad_s, ddq.._rad_s2, e1_m..e{M}_m, tau1_Nm..tau{N}_Nm, "
+                    "tip_x_m, tip_y_m, desired_tip_x_m, desired_tip_y_m").format(N=N, M=M)
+            raise InputError(f"{path}: column {name} is missing (the config has {N} joints and {M} modes; "
+                             f"need {want})")
     for h in header:
         g, i = _family(h)
         if g is not None and h not in need:
-            raise InputError(f"{path}: column {h}: the config has only {groups[g]} "
+            k = len(names[g])
+            raise InputError(f"{path}: column {h}: the config has only {k} "
                              f"({'modes' if g == 'e' else 'joints'}); is it the CSV of another config?")
     extra = [h for h in header if h not in need]
     if len(body) < 2:
@@ -115,12 +151,12 @@ def load_trajectory(path, n_joints, n_modes):
     data, lines = numeric_columns(path, header, body, need)
     t = data[:, 0]
     if abs(t[0]) > 1e-9:
-        raise InputError(f"{path}: line {lines[0]}, t: the grid must start at 0 (got {t[0]:g})")
-    out, o = {"t": t, "extra_columns": extra, "path": str(path)}, 1
-    for g, k in groups.items():
+        raise InputError(f"{path}: line {lines[0]}, {names['t']}: the grid must start at 0 (got {t[0]:g})")
+    out, o = {"t": t, "names": names, "extra_columns": extra, "path": str(path)}, 1
+    for g in ("q", "dq", "ddq", "e", "tau", "tip", "desired"):
+        k = len(names[g])
         out[g] = data[:, o:o + k]
         o += k
-    out["tip"], out["tipd"] = data[:, o:o + 2], data[:, o + 2:o + 4]
     return out
 
 
@@ -173,32 +209,33 @@ def rigid_case(model, mv, t):
 
 def check_trajectory(traj, model, mv, config_path):
     """The checks that make the comparison meaningful; returns notes (dict) for the report."""
-    p, t = traj["path"], traj["t"]
+    p, t, names = traj["path"], traj["t"], traj["names"]
     tf = mv.t0 + mv.duration
     if t[-1] < tf - 1e-9:
-        raise InputError(f"{p}: t: the grid ends at {t[-1]:g} s, before the move ends ({config_path}: "
+        raise InputError(f"{p}: {names['t']}: the grid ends at {t[-1]:g} s, before the move ends ({config_path}: "
                          f"move.t0 + move.duration = {tf:g} s)")
     dq0, e0 = np.abs(traj["dq"][0]).max(), np.abs(traj["e"][0]).max()
     if dq0 > REST_TOL:
         k = int(np.argmax(np.abs(traj["dq"][0])))
-        raise InputError(f"{p}: first row, dq{k + 1} = {traj['dq'][0, k]:.3g} rad/s: the arm must start at rest "
-                         f"(|dq| <= {REST_TOL:g})")
+        raise InputError(f"{p}: first row, {names['dq'][k]} = {traj['dq'][0, k]:.3g} rad/s: the arm must start "
+                         f"at rest (|dq| <= {REST_TOL:g})")
     if e0 > REST_TOL:
         k = int(np.argmax(np.abs(traj["e"][0])))
-        raise InputError(f"{p}: first row, e{k + 1} = {traj['e'][0, k]:.3g} m: the start is deformed; with zero "
-                         f"gravity the static equilibrium (2.6) is undeformed and the Exudyn arm starts so "
-                         f"(need |e| <= {REST_TOL:g} m)")
+        raise InputError(f"{p}: first row, {names['e'][k]} = {traj['e'][0, k]:.3g} m: the start is deformed; "
+                         f"with zero gravity the static equilibrium (2.6) is undeformed and the Exudyn arm "
+                         f"starts so (need |e| <= {REST_TOL:g} m)")
     line = desired_path(mv)(t)[0]
-    dpath = float(np.linalg.norm(traj["tipd"] - line, axis=1).max())
+    off = np.linalg.norm(traj["desired"] - line, axis=1)
+    dpath = float(off.max())
     if dpath > PATH_TOL:
-        k = int(np.argmax(np.linalg.norm(traj["tipd"] - line, axis=1)))
-        raise InputError(f"{p}: tipd_x, tipd_y: at t = {t[k]:g} s the desired path is {dpath:.3g} m off the path of "
-                         f"{config_path} [move]; is the CSV from another config?")
+        k = int(np.argmax(off))
+        raise InputError(f"{p}: {', '.join(names['desired'])}: at t = {t[k]:g} s the desired path is {dpath:.3g} m "
+                         f"off the path of {config_path} [move]; is the CSV from another config?")
     q = np.hstack([traj["q"], traj["e"]])
     fk = model.tip.map(t.size)(q.T).full().T
     dfk = float(np.linalg.norm(fk - traj["tip"], axis=1).max())
     dt = np.diff(t)
-    return {"dq0_max": float(dq0), "e0_max": float(e0), "tipd_vs_line_max_m": dpath,
+    return {"dq0_max": float(dq0), "e0_max": float(e0), "desired_tip_vs_path_max_m": dpath,
             "tip_vs_forward_kinematics_max_m": dfk, "dt_s": float(np.median(dt)),
             "uniform": bool(np.ptp(dt) <= 1e-9 * max(1.0, float(np.median(dt))) + 1e-12)}
 
@@ -215,8 +252,7 @@ def write_rigid_sanity(outdir, model, mv):
     x, q, qd, qdd, tau = rigid_case(model, mv, t)
     N, M = model.n_joints, model.n_elastic
     tip = model.tip.map(t.size)(np.hstack([q, np.zeros((t.size, M))]).T).full().T
-    head = (["t"] + [f"{g}{i + 1}" for g in ("q", "dq", "ddq") for i in range(N)] + [f"e{k + 1}" for k in range(M)]
-            + [f"tau{i + 1}" for i in range(N)] + ["tip_x", "tip_y", "tipd_x", "tipd_y"])
+    head = _flat(trajectory_columns(N, M))
     outdir.mkdir(parents=True, exist_ok=True)
     tmp = outdir / ".trajectory.csv.tmp"
     write_csv(tmp, head, np.column_stack([t, q, qd, qdd, np.zeros((t.size, M)), tau, tip, x]))
@@ -277,7 +313,7 @@ def run_exudyn_case(name, t_s, tau_s, q0, t_end, grid, links, n_el, step, quiet)
 
 def run_flexmotion_case(name, model, t_s, tau_s, q0, e0, t_end, dt_out, quiet):
     """flexmotion's forward simulation (CVODES) of the same torques: (t, tip (n_t, 2), wall s)."""
-    from flexmotion.arm.simulate import SimulationError, simulate
+    from flexmotion.arm.simulation import SimulationError, simulate
     _say(quiet, f"  flexmotion simulate, {name} ...")
     t0 = time.perf_counter()
     try:
@@ -312,7 +348,8 @@ def _main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config", metavar="CONFIG.toml", help="the arm TOML (links, [move]) the trajectory was solved for")
     ap.add_argument("outdir", metavar="OUTDIR", help="the folder `flexmotion arm solve --out` wrote (trajectory.csv)")
-    ap.add_argument("--elements", type=int, default=DEFAULT_ELEMENTS, help="quadratic Exudyn elements per link (default 8)")
+    ap.add_argument("--elements", type=int, default=DEFAULT_ELEMENTS,
+                    help="quadratic Exudyn elements per link (default 8)")
     ap.add_argument("--step", type=float, default=DEFAULT_STEP, help="Exudyn time step [s] (default 2.5e-4)")
     ap.add_argument("--t-end", dest="t_end", type=float, default=None,
                     help="end of the runs [s] (default: end of the CSV horizon; torques held after the last sample)")
@@ -354,8 +391,8 @@ def _main(argv=None):
     start, end = np.asarray(mv.start, float), np.asarray(mv.end, float)
     # Evaluation times: flexmotion's output grid (step min(dt, 1 ms), so that the maxima between
     # coarse CSV samples are seen) merged with the CSV's own times up to t_end; Exudyn is
-    # sampled at all of them, the desired path is the straight line of [move] (equal to the
-    # CSV's tipd, checked above), and each comparison uses the samples its sources have.
+    # sampled at all of them, the desired path is the path of [move] (equal to the CSV's
+    # desired tip, checked above), and each comparison uses the samples its sources have.
     dt_fine = min(dt, FINE_STEP)
     fm_grid = np.arange(0.0, t_end, dt_fine)
     fm_grid = np.append(fm_grid[fm_grid < t_end - 1e-9 * dt_fine], t_end)   # as flexmotion's simulate
@@ -370,13 +407,13 @@ def _main(argv=None):
     print(_summary_line(summary))
     if _solver_failed(summary):
         print("WARNING: summary.json says the solver did not converge; the figures below are of a non-converged result")
-    print(f"grid: {t.size} samples, dt = {dt * 1e3:g} ms{'' if notes['uniform'] else ' (NOT uniform)'}, horizon 0-{t_h:g} s; "
-          f"move {move[0]:g}-{move[1]:g} s; runs to {t_end:g} s")
+    print(f"grid: {t.size} samples, dt = {dt * 1e3:g} ms{'' if notes['uniform'] else ' (NOT uniform)'}, "
+          f"horizon 0-{t_h:g} s; move {move[0]:g}-{move[1]:g} s; runs to {t_end:g} s")
     if traj["extra_columns"]:
         print(f"ignored columns: {', '.join(traj['extra_columns'])}")
     if notes["tip_vs_forward_kinematics_max_m"] > 1e-6:
-        print(f"WARNING: the CSV's tip_x, tip_y differ from the model's forward kinematics of its q, e by up to "
-              f"{notes['tip_vs_forward_kinematics_max_m'] * 1e3:.4f} mm")
+        print(f"WARNING: the CSV's {', '.join(traj['names']['tip'])} differ from the model's forward kinematics "
+              f"of its q, e by up to {notes['tip_vs_forward_kinematics_max_m'] * 1e3:.4f} mm")
     opt = cfg.options()
     if opt.damping_ratio or opt.rayleigh:
         print("NOTE: the config has structural damping; the Exudyn reference is undamped (the residual vibration "
@@ -404,7 +441,7 @@ def _main(argv=None):
         raise RunFailure("flexmotion simulate returned another output grid than expected")
     tg, tf_, tc = grid[is_fm], grid, grid[is_csv]
     ex_opt_fm, ex_rig_fm, ex_opt_csv = ex_opt.tip[is_fm], ex_rig.tip[is_fm], ex_opt.tip[is_csv]
-    tip_csv, des_csv = traj["tip"][:n_csv], traj["tipd"][:n_csv]
+    tip_csv, des_csv = traj["tip"][:n_csv], traj["desired"][:n_csv]
     err = {
         "optimised": {"exudyn": tip_errors(tf_, ex_opt.tip, desired, start, end, move),
                       "flexmotion_simulate": tip_errors(tg, fm_opt, desired[is_fm], start, end, move),
@@ -437,7 +474,8 @@ def _main(argv=None):
     print(f"\ntip error against the desired path [mm]; move = {move[0]:g}-{move[1]:g} s (|tip - desired|, max and "
           f"time-weighted RMS), before = 0-{move[0]:g} s (|tip - start|), after = {move[1]:g}-{t_end:g} s (residual "
           f"vibration, |tip - end|); Exudyn and flexmotion sampled every {dt_fine * 1e3:g} ms and at the CSV times")
-    head = f"  {'case':14s} {'tip from':34s} {'move max':>9s} {'move RMS':>9s} {'before max':>10s} {'after max':>9s} {'after RMS':>9s}"
+    head = (f"  {'case':14s} {'tip from':34s} {'move max':>9s} {'move RMS':>9s} {'before max':>10s} "
+            f"{'after max':>9s} {'after RMS':>9s}")
     print(head)
 
     def row(case, src, e):
@@ -458,8 +496,8 @@ def _main(argv=None):
     print(ratio_line("Exudyn    ", ratios))
     print(ratio_line("flexmotion", ratios_fm))
     aim = ratios["move_max"] >= AIM_RATIO
-    print(f"  aim (issue, examples/arm_precise.toml): optimised move max <= 1/{AIM_RATIO:g} of non-optimised, in Exudyn: "
-          f"{'MET' if aim else 'NOT met'} (x{ratios['move_max']:.3g})")
+    print(f"  aim (issue, examples/arm_precise.toml): optimised move max <= 1/{AIM_RATIO:g} of non-optimised, "
+          f"in Exudyn: {'MET' if aim else 'NOT met'} (x{ratios['move_max']:.3g})")
 
     print("\nmodel error: flexmotion vs Exudyn under the same torques, |tip_flexmotion - tip_Exudyn| [mm]")
     print(f"  {'':48s} {'move max':>9s} {'move RMS':>9s} {'after max':>9s} {'all max':>9s}")
@@ -485,7 +523,8 @@ def _main(argv=None):
     if args.json:
         report = {"config": str(args.config), "trajectory": traj["path"], "summary": summary,
                   "exudyn": {"elements_per_link": ne, "step_s": h, "solver": "generalized-alpha rho_inf 0.9"},
-                  "grid": {"n": int(t.size), "dt_s": dt, "uniform": notes["uniform"], "horizon_s": t_h, "t_end_s": t_end},
+                  "grid": {"n": int(t.size), "dt_s": dt, "uniform": notes["uniform"], "horizon_s": t_h,
+                           "t_end_s": t_end},
                   "move_s": list(move), "checks": notes,
                   "start": {"q_optimised": q0_opt, "q_rigid": q0_rig},
                   "tip_error_m": err, "ratio_non_optimised_over_optimised": {"exudyn": ratios, "flexmotion": ratios_fm},

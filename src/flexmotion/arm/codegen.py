@@ -21,6 +21,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+__all__ = ["cache_dir", "compiler", "NativeFunction", "compiled_functions", "compiled_library", "SIMULATION_FLAGS",
+           "loaded_external"]
+
 _REAL_P = ctypes.POINTER(ctypes.c_double)
 
 

@@ -13,7 +13,8 @@ on the same nodes and midpoints, so it is a sum of squares ½|R(z)|².
 Solver. Gauss–Newton SQP: each iteration solves the equality-constrained least-squares QP
 (Hessian JᵀJ, exact Jacobians from CasADi) through its KKT system. Ordered by time (X_k, U_k
 and the multipliers of interval k together) the system is banded, bandwidth ≈ 1.5 (2n_x + n_u),
-and LAPACK's band LU solves it in O(K), the work of a Riccati recursion. A backtracking line search on an ℓ1 merit function follows. It stops when the constraint
+and LAPACK's band LU solves it in O(K), the work of a Riccati recursion. A backtracking line search on an ℓ1 merit
+function follows. It stops when the constraint
 violation and the KKT stationarity of the exact problem are below tolerance, so the point is a
 first-order solution of the NLP itself whatever the Hessian approximation.
 
@@ -46,6 +47,8 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 
 from .ocp import ArmOCP, OCPSolution
+
+__all__ = ["grid", "point_function", "DirectSolver"]
 
 # Iterations are reported to the "flexmotion.arm.direct" logger at DEBUG level (never printed):
 # logging.getLogger("flexmotion.arm.direct").setLevel(logging.DEBUG) with a handler to see them.
@@ -325,15 +328,17 @@ class DirectSolver:
         return A, B, jac(rx, nr, nx), jac(ru, nr, nu)
 
     # -- solve ------------------------------------------------------------------------------------
-    def solve(self, guess: np.ndarray | None = None, tol: float = 1e-7, max_iter: int = 50) -> OCPSolution:
-        """Gauss–Newton SQP from ``guess`` (z; default the rigid-IK trajectory: Δq_r = q_e = 0,
-        u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ + |x(tf⁺)|∞) and either the stationarity
+    def solve(self, guess: OCPSolution | None = None, tol: float = 1e-7, max_iter: int = 50) -> OCPSolution:
+        """Gauss–Newton SQP from ``guess``, an earlier solution (its unknowns ``info["z"]`` when
+        it comes from a direct solve on this grid, else its states and controls interpolated to
+        the nodes; default the rigid-IK trajectory: Δq_r = q_e = 0, u = 0). Converged when |c|∞ ≤ tol·(1 + |x(t0⁻)|∞ +
+        |x(tf⁺)|∞) and either the stationarity
         |∇J + Cᵀν|∞ ≤ tol·(1 + max(|∇J|∞, |Cᵀν|∞)) or the last step was below 1e-10·(1 + |z|∞)
         with a full step (the stationarity residual has reached its rounding floor), or the line
         search finds no decrease on a feasible point where the step's predicted cost change is below
         1e-11 of the cost (likewise)."""
         t0 = time.perf_counter()
-        z = np.zeros(self.nz) if guess is None else np.array(guess, float)
+        z = self._unknowns_from(guess)
         status, mu, nu_mult = "iteration limit", 0.0, None
         c_tol = tol * (1 + np.abs(self.ocp.x_start).max() + np.abs(self.ocp.x_end).max())
         primal = dual = step = np.inf
@@ -385,7 +390,8 @@ class DirectSolver:
                     break
             if alpha < 1e-6:
                 # No decrease on a feasible point along a step that would change the cost by less
-                # than its rounding level: stationary as far as double precision can tell. A redundant arm (joints beyond the task, weighted by B alone) stalls here,
+                # than its rounding level: stationary as far as double precision can tell. A redundant arm (joints
+                # beyond the task, weighted by B alone) stalls here,
                 # with the KKT stationarity a few 1e-7 and the cost converged to 13 digits.
                 at_floor = primal <= c_tol and abs(grad @ dz) <= 1e-11 * max(1.0, cost)
                 _log.debug("direct: line search failed: slope %.3e, cost slope %.3e, cost %.6e",
@@ -397,6 +403,17 @@ class DirectSolver:
         solve_s = time.perf_counter() - t0
         residual = max(primal * tol / c_tol, dual)
         return self._solution(z, status, iterations, residual, solve_s)
+
+    def _unknowns_from(self, guess: OCPSolution | None) -> np.ndarray:
+        """z of an earlier solution: its own when it has this grid's size, else (x, u) at the nodes."""
+        if guess is None:
+            return np.zeros(self.nz)
+        z = guess.info.get("z")
+        if z is not None and np.size(z) == self.nz:
+            return np.array(z, float)
+        t = np.asarray(guess.t, float)
+        xu = np.hstack([np.asarray(guess.x, float), np.asarray(guess.u, float)])
+        return np.column_stack([np.interp(self.t, t, xu[:, i]) for i in range(self.nb)]).ravel()
 
     def _solution(self, z, status, iterations, residual, solve_s) -> OCPSolution:
         X, U = self._split(z)

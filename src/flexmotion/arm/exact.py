@@ -59,7 +59,7 @@ elastic coordinates, β = ``kelvin_voigt`` [s] for every link, or from ``damping
 β_i = 2ζ/ω_1,i with ω_1,i the first clamped–free frequency of link i carrying its own tip
 mass and tip inertia (nothing outboard), so ζ is the damping ratio of that mode.
 
-Integration: SUNDIALS CVODES with error control, as :func:`flexmotion.arm.simulate.simulate`:
+Integration: SUNDIALS CVODES with error control, as :func:`flexmotion.arm.simulation.simulate`:
 Adams (functional iteration) for the non-stiff arm, BDF for stiff links or a stiff joint PD
 loop. The right-hand side is compiled to C once per structure (links N, shapes K, nodes P):
 :func:`structure_equations` holds every number of the arm in a parameter vector p, so the
@@ -110,7 +110,9 @@ from ..blas import single_threaded_blas
 from ..io.errors import InputError
 from ..io.limits import check_grid
 from .links import LinkSpec
-from .simulate import JointFeedback, SimResult, SimulationError, torque_function
+from .simulation import JointFeedback, SimulationError, SimulationResult, torque_function
+
+__all__ = ["DEFAULT_SHAPES", "STIFF_HZ", "MAX_SHAPES", "structure_equations", "compiled_rhs", "ExactArm"]
 
 DEFAULT_SHAPES = 7          # per link: tip within 0.04 µm of converged on the paper's move (docstring)
 # "auto" integrator: Adams below this highest linearised frequency, BDF above. Measured on the
@@ -595,7 +597,6 @@ class ExactArm:
         q_r = np.asarray(q_r, float).ravel()
         if q_r.shape != (self.n_joints,) or not np.all(np.isfinite(q_r)):
             raise InputError(f"q_r: need {self.n_joints} finite joint angles, got {q_r!r}")
-        N = self.n_joints
         a = np.zeros(self.n_elastic)
         zeros = np.zeros(self.n)
 
@@ -654,7 +655,7 @@ class ExactArm:
     @single_threaded_blas
     def simulate(self, t_samples, tau_samples, q0_r, t_end, dt_out, *, rtol=1e-8, atol=1e-10,
                  qd0_r=None, a0=None, feedback: JointFeedback | None = None,
-                 integrator: str = "auto", jit: bool = False, compiled: bool = True) -> SimResult:
+                 integrator: str = "auto", jit: bool = False, compiled: bool = True) -> SimulationResult:
         """Start at rest (or with joint rates ``qd0_r`` [rad/s], elastic rates 0) in static
         equilibrium at ``q0_r`` [rad] (or with elastic coordinates ``a0``), torques
         ``tau_samples`` (n_t, N) [N·m] linear between ``t_samples`` [s] and held after the
@@ -745,6 +746,7 @@ class ExactArm:
         tips = self._tip.map(q.shape[0])(q.T).full().T
         tip_vel = self._tip_vel.map(q.shape[0])(q.T, qd.T).full().T
         stats = {k: v for k, v in F.stats().items() if isinstance(v, (int, float, bool))}
-        stats.update(integrator=integrator, jit=bool(jit), build_s=build_s, model="exact", shapes_per_link=self.shapes_per_link,
+        stats.update(integrator=integrator, jit=bool(jit), build_s=build_s, model="exact",
+                     shapes_per_link=self.shapes_per_link,
                      compiled=native is not None, cache_hit=bool(info.get("cache_hit", False)))
-        return SimResult(grid, q, qd, tips, N, wall, stats, tip_velocity=tip_vel)
+        return SimulationResult(grid, q, qd, tips, N, wall, stats, tip_velocity=tip_vel)

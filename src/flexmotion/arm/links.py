@@ -45,7 +45,8 @@ load. Measured on examples/arm_precise.toml (2 + 2 modes, 9.81 m/s² in the plan
 at the move's start pose, against the full FE basis): the static tip is off by 7.4 mm without
 shapes, 0.63 µm with tip_force + tip_moment, 0.09 µm with uniform too, and "linear" changes
 nothing measurable, while the highest Ritz frequency of link 1 goes from 26 Hz to 246, 320 and
-432 Hz (the arm's ω_max from 202 to 1282, 1775 and 2561 rad/s). The axial component of a tip force gives no bending of a straight beam: it is not a
+432 Hz (the arm's ω_max from 202 to 1282, 1775 and 2561 rad/s). The axial component of a tip force gives no bending of
+a straight beam: it is not a
 shape, it enters through the foreshortening and geometric-stiffening terms (H, G1, G2) of the
 kept basis.
 
@@ -57,7 +58,7 @@ The remainders are then rotated by the small Ritz eigenproblem in their span: as
 modes are exact eigenvectors, an M-orthogonal remainder is K-orthogonal to them too, so the
 kept modes stay exactly as they were and the whole basis is M- and K-orthogonal. The added
 Ritz frequencies lie above the kept ones (Rayleigh–Ritz bounds the FE frequencies from above)
-and the highest of them sets the OCP's collocation step (h·ω_max ≤ 2, arm/solve.py).
+and the highest of them sets the OCP's collocation step (h·ω_max ≤ 2, arm/inverse_dynamics.py).
 
 Each φ_k (mode or Ritz vector) is scaled to a unit largest deflection, positive at the tip, so
 e_k is a deflection in metres.
@@ -72,6 +73,9 @@ import scipy.linalg
 
 from ..beam import BeamModel, ModalSolution, Section
 from ..beam.model import Assembly
+
+__all__ = ["BASES", "STATIC_LOADS", "RECOMMENDED_STATIC_SHAPES", "RANK_TOL", "static_shape_names", "LinkSpec",
+           "LinkModes", "outboard_load", "reduce_link", "static_loads"]
 
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(5)   # exact for the degree-8 integrands here
 BASES = ("loaded", "locked", "cantilever")

@@ -24,7 +24,9 @@ import casadi as ca
 import numpy as np
 
 from ..beam import BeamModelError
-from .links import LinkModes, LinkSpec, outboard_load, reduce_link
+from .links import RECOMMENDED_STATIC_SHAPES, LinkModes, LinkSpec, outboard_load, reduce_link
+
+__all__ = ["DEFLECTION_LIMIT", "ArmModel", "ArmOptions"]
 
 # Largest tip deflection of a link, as a fraction of its length, for which the second-order
 # model (docs/arm_model.md) is trusted: arm solve warns beyond it, and a static equilibrium
@@ -37,13 +39,31 @@ class ArmOptions:
     """``static_shapes``: loads of links.STATIC_LOADS ("tip_force", "tip_moment", "uniform",
     "linear") whose static deflection shapes augment every link's basis (links.py: the kept
     modes alone miss the static sag under gravity); a tuple of names or one comma-separated
-    string, stored validated in canonical order. Default none: the modes alone."""
+    string, stored validated in canonical order. Default: links.RECOMMENDED_STATIC_SHAPES (a tip
+    force, a tip moment and a uniform load, chosen by the convergence study of docs/arm_basis.md;
+    the configuration's default too); () for the modes alone.
+
+    Parameters
+    ----------
+    basis : {"loaded", "locked", "cantilever"}
+        The link mode basis (links.py).
+    foreshortening : bool
+        Second-order geometric terms (and the stiffening they bring).
+    gravity : (float, float)
+        Gravity in the plane of motion [m/s²].
+    damping_ratio : float
+        Modal damping ratio of every link's clamped modes.
+    rayleigh : (float, float) or None
+        (α [1/s], β [s]): B_ee = α M_ee(0) + β K_ee instead.
+    static_shapes : tuple of str or str
+        Loads whose static deflection shapes augment every link's basis.
+    """
     basis: str = "loaded"            # link mode basis: "loaded", "locked" or "cantilever"
     foreshortening: bool = True      # second-order geometric terms (and stiffening)
     gravity: tuple[float, float] = (0.0, 0.0)   # m/s² in the plane of motion
     damping_ratio: float = 0.0       # modal damping ratio of every kept mode, or
     rayleigh: tuple[float, float] | None = None  # (α, β): B_ee = α M_ee(0) + β K_ee
-    static_shapes: tuple[str, ...] = ()   # static shapes added to each link's modes (links.py)
+    static_shapes: tuple[str, ...] = RECOMMENDED_STATIC_SHAPES   # static shapes added to each link's modes
 
     def __post_init__(self):
         from .links import static_shape_names
@@ -58,7 +78,8 @@ def _rot(theta):
 class ArmModel:
     """The arm's equations of motion as CasADi functions (SX, expanded)."""
 
-    def __init__(self, links: list[LinkSpec], options: ArmOptions = ArmOptions()):
+    def __init__(self, links: list[LinkSpec], options: ArmOptions | None = None):
+        options = ArmOptions() if options is None else options
         if not links:
             raise ValueError("an arm needs at least one link")
         self.links = list(links)
@@ -182,7 +203,8 @@ class ArmModel:
         self.tip_jacobian = ca.Function("tip_jacobian", [q], [Jtip[:, :N], Jtip[:, N:]])  # φ_r, φ_e
         self.gamma = ca.Function("gamma", [q, qd], [gamma])                # γ of (2.3)
         self.energy = ca.Function("energy", [q, qd], [T, V])
-        self.frames = ca.Function("frames", [q], [ca.horzcat(*[ca.vertcat(pp, th) for pp, th in frames], ca.vertcat(tip, theta))])
+        poses = [ca.vertcat(pp, th) for pp, th in frames] + [ca.vertcat(tip, theta)]
+        self.frames = ca.Function("frames", [q], [ca.horzcat(*poses)])
         self.elastic_force = ca.Function("elastic_force", [q], [ca.gradient(V, q)])
 
     def _damping(self, M_ee: np.ndarray, K_ee: np.ndarray) -> np.ndarray:

@@ -34,6 +34,9 @@ import numpy as np
 from .model import ArmModel
 from .trajectory import ReachError, rigid_ik, rigid_joint_trajectory, task_functions
 
+__all__ = ["Weights", "static_pose", "ArmOCP", "OCPSolution", "HISTORIES", "non_finite", "flag_non_finite",
+           "interpolate", "cost_of"]
+
 
 @dataclass(frozen=True)
 class Weights:
@@ -74,7 +77,8 @@ def static_pose(model: ArmModel, target, q_guess, tol: float = 1e-13, max_iter: 
             r, J = (a.full() for a in fn(q, target))
             r = r.ravel()
             d = target.size
-            if np.linalg.norm(r[:d]) < tol and np.linalg.norm(r[d:]) <= tol * max(1.0, np.abs(model.K_ee @ q[N:]).max()):
+            elastic_tol = tol * max(1.0, np.abs(model.K_ee @ q[N:]).max())
+            if np.linalg.norm(r[:d]) < tol and np.linalg.norm(r[d:]) <= elastic_tol:
                 return q[:N], q[N:]
             if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
                 break

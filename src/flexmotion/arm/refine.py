@@ -15,7 +15,7 @@ the best torques are kept.
 
 Shifting the target rather than adding a force to the equations of motion keeps the problem's
 structure (the solver built once serves every iteration: ``ArmOCP.with_path``,
-``DirectSolver.retarget``) and leaves the corrected torques a solution of the reduced model,
+``OCPMethod.retarget`` of methods.py) and leaves the corrected torques a solution of the reduced model,
 which the reduced-model figures still describe.
 """
 
@@ -27,8 +27,17 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ..errors import InputError
+
+__all__ = ["MAX_ITERATIONS", "MIN_IMPROVEMENT", "CorrectedPath", "RefineError", "Refinement", "RefinementStep",
+           "refine"]
+
 MAX_ITERATIONS = 6        # corrections after the first solve
 MIN_IMPROVEMENT = 0.1     # stop when an iteration lowers the exact tip error by less than this share
+
+
+class RefineError(InputError):
+    """Refinement asked for where it cannot run (no tolerance to meet, no exact model)."""
 
 
 class CorrectedPath:

@@ -45,8 +45,10 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from ..errors import FlexmotionError
+from ..errors import SolverError
 from .ocp import ArmOCP, OCPSolution, cost_of
+
+__all__ = ["hamiltonian_functions", "rk4_step", "MAX_LEGS", "MAX_STEPS", "ShootingCostError", "ShootingSolver"]
 
 _log = logging.getLogger(__name__)
 
@@ -148,7 +150,7 @@ MAX_LEGS = 200          # the dense Newton matrix is (2·nx·legs)²: 4800² for
 MAX_STEPS = 200_000     # RK4 steps over the horizon (each a reference point and a sensitivity step)
 
 
-class ShootingCostError(FlexmotionError, ValueError):
+class ShootingCostError(SolverError):
     """The problem's time scales would need more legs or steps than shooting can afford."""
 
 

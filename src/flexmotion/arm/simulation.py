@@ -28,17 +28,43 @@ import casadi as ca
 import numpy as np
 
 from ..blas import single_threaded_blas
-from ..errors import FlexmotionError
+from ..errors import SolverError
 from ..io.limits import check_grid
 from .model import ArmModel
 
+__all__ = ["JointFeedback", "SimResult", "SimulationError", "SimulationResult", "highest_frequency_hz", "simulate",
+           "torque_function", "values_per_sample"]
 
-class SimulationError(FlexmotionError, RuntimeError):
+
+class SimulationError(SolverError):
     """The integrator failed; the message says where and why."""
 
 
 @dataclass
-class SimResult:
+class SimulationResult:
+    """A forward simulation of the arm (the reduced model of this module or the exact one of
+    exact.py) on its output grid.
+
+    Attributes
+    ----------
+    t : ndarray (n_t,)
+        Times [s], from 0 to the end time.
+    q, qd : ndarray (n_t, n)
+        Joint angles [rad] then the elastic coordinates (the reduced model's modal coordinates,
+        deflections [m]; the exact model's shape amplitudes [m]), and their rates.
+    tip : ndarray (n_t, 2)
+        End-effector position [m], Eq. (2.3).
+    n_joints : int
+    wall_time_s : float
+        Integration time [s].
+    stats : dict
+        The CVODES counters and how the run was set up.
+    tip_velocity : ndarray (n_t, 2) or None
+        φ_r q̇_r + φ_e q̇_e, Eq. (2.3) [m/s].
+    title : str
+        For the figure.
+    """
+
     t: np.ndarray           # s
     q: np.ndarray           # (n_t, n): joint angles [rad] then modal coordinates [m]
     qd: np.ndarray          # (n_t, n)
@@ -47,15 +73,53 @@ class SimResult:
     wall_time_s: float = 0.0
     stats: dict = field(default_factory=dict)
     tip_velocity: np.ndarray | None = None  # (n_t, 2) φ_r q̇_r + φ_e q̇_e, Eq. (2.3) [m/s]
+    title: str = ""
 
     def columns(self) -> tuple[list[str], np.ndarray]:
-        """Header and data of sim.csv: t, q1..qN, dq1..dqN, e1..eM, tip_x, tip_y."""
+        """Header and data of sim.csv: t_s, q1_rad..qN_rad, dq1_rad_s..dqN_rad_s, e1_m..eM_m
+        (elastic coordinates: deflections in metres), tip_x_m, tip_y_m."""
         N = self.n_joints
         M = self.q.shape[1] - N
-        head = (["t"] + [f"q{i + 1}" for i in range(N)] + [f"dq{i + 1}" for i in range(N)]
-                + [f"e{k + 1}" for k in range(M)] + ["tip_x", "tip_y"])
+        head = (["t_s"] + [f"q{i + 1}_rad" for i in range(N)] + [f"dq{i + 1}_rad_s" for i in range(N)]
+                + [f"e{k + 1}_m" for k in range(M)] + ["tip_x_m", "tip_y_m"])
         data = np.column_stack([self.t, self.q[:, :N], self.qd[:, :N], self.q[:, N:], self.tip])
         return head, data
+
+    def to_frame(self):
+        """The columns of sim.csv as a pandas DataFrame (units in the column names)."""
+        import pandas as pd
+        head, data = self.columns()
+        return pd.DataFrame(data, columns=head)
+
+    def summary(self) -> dict:
+        """sim.json: wall time [s], end time [s], initial joint angles [rad], final tip [m], stats."""
+        return {"wall_time_s": self.wall_time_s, "t_end_s": float(self.t[-1]),
+                "q0": self.q[0, :self.n_joints].tolist(), "tip_final_m": self.tip[-1], "stats": self.stats}
+
+    def plot(self):
+        """Joint angles, modal coordinates and the tip path (plots.arm.simulation_figure)."""
+        from ..plots.arm import simulation_figure
+        return simulation_figure(self, self.title)
+
+    def save(self, folder, run=None) -> list:
+        """Write what ``flexmotion arm simulate`` writes into ``folder``, all or nothing
+        (io.writers.OutputFolder): sim.csv, sim.png, sim.json and, with ``run`` (an
+        io.provenance.RunRecord), run.json. Returns the paths written."""
+        from pathlib import Path
+
+        from ..io.provenance import RUN_FILE
+        from ..io.writers import OutputFolder, dumps, write_csv
+        folder = Path(folder)
+        head, data = self.columns()
+        names = ["sim.csv", "sim.png", "sim.json"]
+        with OutputFolder(folder, managed=(*names, RUN_FILE), run=run) as tmp:
+            write_csv(tmp / "sim.csv", head, data)
+            self.plot().savefig(tmp / "sim.png", dpi=110)
+            (tmp / "sim.json").write_text(dumps(self.summary()) + "\n")
+        return [folder / n for n in names + ([RUN_FILE] if run is not None else [])]
+
+
+SimResult = SimulationResult        # the former name
 
 
 def torque_function(t_samples: np.ndarray, tau_samples: np.ndarray) -> ca.Function:
@@ -163,7 +227,8 @@ def values_per_sample(model: ArmModel) -> int:
     return 4 * model.n + 8
 
 
-# The compiled right-hand side (codegen.SIMULATION_FLAGS). Measured (2 loaded cores, rigid torques, default tolerances; results bitwise equal to
+# The compiled right-hand side (codegen.SIMULATION_FLAGS). Measured (2 loaded cores, rigid torques, default
+# tolerances; results bitwise equal to
 # the interpreted ones): arm_precise Adams 0.50-0.74 s interpreted, 0.14-0.23 s compiled (first
 # build 0.9 s, cached load 0.03 s), BDF 2.4-3.0 s / 0.5-0.7 s (build 15 s: the exact Jacobian is
 # 12x the right-hand side; load 0.27 s); arm_three_link Adams 2.2-2.7 s / 0.35-0.47 s (build
@@ -202,7 +267,7 @@ def compiled_rhs(model: ArmModel, jacobian: bool) -> tuple[ca.Function, dict]:
 def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out: float,
              rtol: float = 1e-8, atol: float = 1e-10, qe0=None, qd0=None,
              integrator: str = "auto", jit: bool = False,
-             feedback: JointFeedback | None = None) -> SimResult:
+             feedback: JointFeedback | None = None) -> SimulationResult:
     """Start at rest in static equilibrium at the joint angles ``q0_r`` (Eq. (2.6)) unless
     ``qe0``/``qd0`` are given; return the states on a grid of step ``dt_out`` up to ``t_end``.
 
@@ -278,4 +343,4 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     stats["jit"] = bool(jit)
     stats["compiled"] = native is not None
     stats["cache_hit"] = bool(info.get("cache_hit", False))
-    return SimResult(grid, q, qd, tips, N, wall, stats, tip_velocity=tip_vel)
+    return SimulationResult(grid, q, qd, tips, N, wall, stats, tip_velocity=tip_vel)

@@ -9,7 +9,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..errors import FlexmotionError
+from ..errors import InputError
+
+__all__ = ["cycloidal", "straight_line", "ReachError", "task_functions", "rigid_ik", "BRANCH_POINTS",
+           "rigid_joint_trajectory", "rigid_motion", "MinimumNorm", "rigid_torques", "StraightPath", "PolylinePath",
+           "SplinePath", "OrientedPath"]
 
 
 def cycloidal(t, t0: float, duration: float):
@@ -31,7 +35,7 @@ def straight_line(t, start, end, t0: float, duration: float):
     return start + d[:, None] * delta, dd[:, None] * delta, ddd[:, None] * delta
 
 
-class ReachError(FlexmotionError, ValueError):
+class ReachError(InputError):
     """A target is out of reach or the path passes through a singular configuration."""
 
 

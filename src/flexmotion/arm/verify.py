@@ -10,7 +10,37 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .model import ArmModel
-from .simulate import JointFeedback, SimResult, simulate
+from .simulation import JointFeedback, SimulationResult, simulate
+
+__all__ = ["TrackingFigures", "Verification", "VerifySettings", "check_verification_grid", "exact_counterpart",
+           "pd_gains", "tracking_figures", "verify_feedforward", "verify_solution"]
+
+
+@dataclass(frozen=True)
+class VerifySettings:
+    """How torques are checked in the geometrically exact model ([ocp.verify]).
+
+    Parameters
+    ----------
+    pd_bandwidth_hz : float or None
+        Bandwidth of the joint PD loop [Hz] (None: :func:`pd_gains`' 2 Hz).
+    pd_damping : float or None
+        Damping ratio of the joint PD loop (None: 0.7).
+    t_settle : float
+        Simulate this long after the horizon [s].
+    pd_loop : bool
+        Also simulate the torques with the joint PD loop around their joint trajectory.
+    """
+
+    pd_bandwidth_hz: float | None = None
+    pd_damping: float | None = None
+    t_settle: float = 0.5
+    pd_loop: bool = False
+
+    @property
+    def loops(self) -> tuple[str, ...]:
+        """The simulations of each torque history: open loop, and with the PD loop when asked."""
+        return ("open_loop", "pd") if self.pd_loop else ("open_loop",)
 
 
 @dataclass
@@ -44,7 +74,8 @@ def tracking_figures(t, tip, tip_velocity, desired_pos, desired_vel, t0: float, 
     during = (t >= t0) & (t <= tf)
     after = t >= tf
     if not during.any() or not after.any():
-        raise ValueError(f"t: samples from {t[0]:g} to {t[-1]:g} s miss the motion [{t0:g}, {tf:g}] s or the time after it")
+        raise ValueError(f"t: samples from {t[0]:g} to {t[-1]:g} s miss the motion [{t0:g}, {tf:g}] s "
+                         "or the time after it")
     pos_max, pos_rms = _max_rms(t[during], np.linalg.norm(tip - desired_pos, axis=1)[during])
     vel_max, vel_rms = _max_rms(t[during], np.linalg.norm(tip_velocity - desired_vel, axis=1)[during])
     final = np.array([np.interp(tf, t, desired_pos[:, j]) for j in range(2)])
@@ -79,7 +110,7 @@ def pd_gains(model: ArmModel, q_r, bandwidth_hz: float = 2.0, damping: float = 0
 def verify_feedforward(model, t, tau, q_ref, qd_ref, desired, t0: float, tf: float, *,
                        t_end: float | None = None, dt_out: float | None = None, qe0=None, gains=None,
                        integrator: str = "auto", rtol: float = 1e-8, atol: float = 1e-10,
-                       loops=("open_loop", "pd")) -> dict[str, tuple[TrackingFigures, SimResult]]:
+                       loops=("open_loop", "pd")) -> dict[str, tuple[TrackingFigures, SimulationResult]]:
     """Simulate the feed-forward torques ``tau`` (n_t, N) [N·m] sampled at ``t`` (n_t,) [s]
     open loop ("open_loop") and with the joint PD loop around ``q_ref``, ``qd_ref`` (n_t, N)
     [rad, rad/s] ("pd"), as ``loops`` asks, and measure each with ``tracking_figures``.
@@ -112,4 +143,71 @@ def verify_feedforward(model, t, tau, q_ref, qd_ref, desired, t0: float, tf: flo
                            integrator=integrator, feedback=feedback)
         pos, vel = desired(res.t)[:2]
         out[name] = (tracking_figures(res.t, res.tip, res.tip_velocity, pos, vel, t0, tf), res)
+    return out
+
+
+class Verification(dict):
+    """The exact-model checks of a solution: ``{case: {loop: (TrackingFigures, SimulationResult)}}``
+    with case "optimised" (the solved torques) and "non_optimised" (the rigid-model torques of
+    the same path), loop "open_loop" and, when asked, "pd"."""
+
+    @property
+    def optimised(self) -> TrackingFigures:
+        """The figures of the optimised torques, open loop."""
+        return self["optimised"]["open_loop"][0]
+
+    @property
+    def tip_error_max_m(self) -> float:
+        """Largest exact-model tip error of the optimised torques, open loop, during the move [m]."""
+        return self.optimised.tip_error_max_m
+
+    def to_dict(self) -> dict:
+        """``{case: {loop: figures as a dict}}``: summary.json's "verification"."""
+        return {case: {loop: figs.to_dict() for loop, (figs, _) in runs.items()} for case, runs in self.items()}
+
+
+def exact_counterpart(model: ArmModel):
+    """The geometrically exact model (exact.py) of the arm of ``model``: the same links, hubs,
+    tips, joints, gravity and damping ratio; a RefineError when the model has Rayleigh damping
+    (which the exact model has not)."""
+    from .exact import ExactArm
+    from .refine import RefineError
+    opt = model.options
+    if opt.rayleigh is not None:
+        raise RefineError("model.damping.rayleigh: the geometrically exact model (the verification) has no Rayleigh "
+                          "damping; give model.damping.modal_ratio, or run arm solve with --no-verify")
+    return ExactArm(model.links, gravity=opt.gravity, damping_ratio=opt.damping_ratio)
+
+
+def check_verification_grid(settings: VerifySettings, model: ArmModel, t: np.ndarray) -> None:
+    """InputError naming ocp.verify.t_settle when the verification's simulations, on the output
+    grid ``t`` [s] continued ``settings.t_settle`` past the horizon, would not fit in memory."""
+    from ..io.limits import check_grid
+    from .simulation import values_per_sample
+    dt, t_settle = t[1] - t[0], settings.t_settle
+    check_grid("ocp.verify.t_settle", (t[-1] + t_settle) / dt,
+               f"{t_settle:g} s after the {t[-1]:g} s horizon at {dt:.3g} s", values_per_sample(model))
+
+
+def verify_solution(settings: VerifySettings, model: ArmModel, path, exact, H: dict, rigid: dict | None,
+                    loops=("open_loop", "pd")) -> Verification:
+    """Forward simulations in the exact model ``exact`` of the optimised torques (histories
+    ``H`` of ``ArmOCP.evaluate``) and, unless ``rigid`` is None, the rigid-model torques, each
+    open loop and with a joint PD loop around its own joint trajectory (``loops``), from the
+    static equilibrium (2.6) at their first joint angles, measured against the desired ``path``
+    of the move to ``settings.t_settle`` [s] after the horizon."""
+    N = model.n_joints
+    desired = lambda tt: tuple(v[:, :2] for v in path(tt)[:2])         # noqa: E731  (the tip, not the tool angle)
+    t_end = H["t"][-1] + settings.t_settle
+    kw = {k: v for k, v in (("bandwidth_hz", settings.pd_bandwidth_hz), ("damping", settings.pd_damping))
+          if v is not None}
+    gains = pd_gains(model, H["q"][0, :N], **kw)
+    common = dict(t_end=t_end, dt_out=float(H["t"][1] - H["t"][0]), gains=gains, loops=loops)
+    # the open-loop run of the optimised torques is the refinement's (solve.solve_verified)
+    opt_loops = loops if rigid is None else tuple(x for x in loops if x != "open_loop")
+    out = Verification(optimised=verify_feedforward(exact, H["t"], H["tau"], H["q"][:, :N], H["qd"][:, :N], desired,
+                                                    path.t0, path.tf, **{**common, "loops": opt_loops}))
+    if rigid is not None:
+        out["non_optimised"] = verify_feedforward(exact, rigid["t"], rigid["tau"], rigid["q"], rigid["qd"], desired,
+                                                  path.t0, path.tf, **common)
     return out

@@ -1,5 +1,9 @@
 """TOML configuration of a flexible arm (one [[links]] table per link, the columns of Kim &
-Lee's Table 1) and the joint-torque CSV. SI units; unknown keys are errors."""
+Lee's Table 1) and the joint-torque CSV. SI units; unknown keys are errors.
+
+:func:`load_arm` reads a file into an :class:`~flexmotion.arm.case.ArmCase` of domain objects:
+the configuration is validated and translated here and nowhere else.
+"""
 
 from __future__ import annotations
 
@@ -11,12 +15,14 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
-from ..arm.links import RECOMMENDED_STATIC_SHAPES, LinkSpec
+from ..arm.links import LinkSpec
 from ..arm.model import ArmOptions
 from ..arm.shooting import MAX_LEGS, MAX_STEPS
 from .errors import InputError
 from .limits import check_grid
 from .schema import MASS_RATIO, Strict, bounded, describe, in_range, quantity, read_text, read_toml
+
+__all__ = ["ArmConfig", "load_arm", "load_arm_config", "load_torques", "parse_arm_config"]
 
 # The ranges (schema.py): the paper's links are 0.75 m of steel (A ~ 1e-4 m^2, I ~ 1e-10 m^4)
 # with hubs and tips of 0.5-2 kg; industrial arms carry at most a few tonnes over a few metres.
@@ -85,11 +91,11 @@ class ModelConfig(Strict):
         [0.0, 0.0], description=in_range("gravity in the plane of motion (x, y)", "m/s^2", -1e3, 1e3))
     q0: Angles | None = Field(None, description=in_range("initial joint angles", "rad", *ANGLE))
     damping: DampingConfig = DampingConfig()
-    # static deflection shapes added to every link's modes (arm/links.py); by default those of
-    # a tip force, a tip moment and a uniform load (docs/arm_basis.md); [] for modes alone
+    # static deflection shapes added to every link's modes (arm/links.py); by default ArmOptions'
+    # (a tip force, a tip moment and a uniform load: docs/arm_basis.md); [] for modes alone
     static_shapes: Annotated[list[Literal["tip_force", "tip_moment", "uniform", "linear"]],
                              Field(max_length=4)] = Field(
-        list(RECOMMENDED_STATIC_SHAPES),
+        list(ArmOptions().static_shapes),
         description="loads whose static deflection shapes augment each link's basis: tip_force, tip_moment, "
                     "uniform (weight, translational acceleration), linear (angular acceleration)")
 
@@ -299,7 +305,8 @@ class ArmConfig(Strict):
                                  "(give modes >= 1 or static shapes)")
         coordinates = self.coordinates()
         if coordinates > MAX_COORDINATES:
-            raise ValueError(f"links: {n} joints and {coordinates - n} modes and static shapes are {coordinates} coordinates "
+            raise ValueError(f"links: {n} joints and {coordinates - n} modes and static shapes are {coordinates} "
+                             "coordinates "
                              f"(at most {MAX_COORDINATES}: the equations of motion would take too long to build)")
         if self.move is not None:
             d = self.move.n_task
@@ -354,6 +361,50 @@ class ArmConfig(Strict):
                           gravity=tuple(self.model.gravity), damping_ratio=d.modal_ratio,
                           rayleigh=None if d.rayleigh is None else tuple(d.rayleigh),
                           static_shapes=tuple(self.model.static_shapes))
+
+
+def to_case(cfg: ArmConfig, source: str | None = None):
+    """The :class:`~flexmotion.arm.case.ArmCase` of a validated configuration: the model built
+    from [model] and [[links]], the move of [move] and the settings of [ocp] as domain objects."""
+    from ..arm.case import ArmCase, Move, SolveSettings
+    from ..arm.methods import DirectOptions, ShootingOptions
+    from ..arm.model import ArmModel
+    from ..arm.verify import VerifySettings
+    model = ArmModel(cfg.link_specs(), cfg.options())
+    n, mv = len(cfg.links), cfg.move
+    move = settings = None
+    if mv is not None:
+        move = Move(mv.path(), mv.output_grid(), mv.ik_guess(n), mv.resolution())
+    if cfg.ocp is not None:
+        o = cfg.ocp
+        settings = SolveSettings(
+            weights=o.weights(n, mv.t_end, mv.n_task), method=o.method,
+            options={"direct": DirectOptions(**o.direct.model_dump()),
+                     "shooting": ShootingOptions(**o.shooting.model_dump())},
+            tolerance_m=None if o.tolerances is None else o.tolerances.position,
+            verify=VerifySettings(**o.verify.model_dump()))
+    return ArmCase(model, cfg.title, move, None if cfg.model.q0 is None else tuple(cfg.model.q0), settings,
+                   None if source is None else str(source))
+
+
+def load_arm(path: str | Path):
+    """Read, validate and translate an arm TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    flexmotion.arm.ArmCase
+        The model, the move and the settings of the file.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, the key and what is wrong.
+    """
+    return to_case(load_arm_config(path), str(path))
 
 
 def parse_arm_config(data: dict, source: str = "config") -> ArmConfig:
@@ -420,10 +471,12 @@ def numeric_columns(path: Path, header: list[str], body, need: list[str]) -> tup
 
 
 def load_torques(path: str | Path, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
-    """t [s] (strictly increasing) and τ [N·m] (n_t, N) from a CSV with columns t, tau1..tauN."""
+    """t [s] (strictly increasing) and τ [N·m] (n_t, N) from a CSV with columns t_s,
+    tau1_Nm..tauN_Nm (what arm rigid-torques writes) or, as written before, t, tau1..tauN."""
     path = Path(path)
     header, body = csv_rows(path, "torque file")
-    need = ["t"] + [f"tau{i + 1}" for i in range(n_joints)]
+    units = "t_s" in header or any(h.endswith("_Nm") for h in header)
+    need = ["t_s" if units else "t"] + [f"tau{i + 1}{'_Nm' if units else ''}" for i in range(n_joints)]
     for name in need:
         if name not in header:
             raise InputError(f"{path}: column {name} is missing (need {', '.join(need)})")

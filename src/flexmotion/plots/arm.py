@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["simulation_figure"]
+
 
 def simulation_figure(res, title: str = "") -> Figure:
     """Joint angles, modal coordinates and the tip path of a forward simulation."""

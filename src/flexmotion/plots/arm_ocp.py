@@ -14,6 +14,14 @@ from collections.abc import Callable, Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["BANNER", "FIGURES", "magnification", "solution_figures"]
+
+# The figures of a solution, by file stem, in the order of the paper (Kim & Lee Sec. 4.4): the
+# one place that names them (arm solve writes them as <stem>.png)
+FIGURES = ("fig04_joint_displacement", "fig05_joint_velocity", "fig06_joint_acceleration", "fig07_joint_torque",
+           "fig08_tip_path", "fig09_x_position", "fig10_x_velocity", "fig11_position_error",
+           "fig12_velocity_error")
+
 BANNER = "UNCONVERGED — not a valid solution"
 
 _OPT = dict(color="C0", lw=1.5)
@@ -150,10 +158,10 @@ def solution_figures(opt: dict, rigid: dict, sims: dict | None = None, title: st
     figs = {}
 
     deg = 180 / np.pi
-    joint_specs = (("fig04_joint_displacement", 4, "Joint displacement", "q", "angle [deg]", deg),
-                   ("fig05_joint_velocity", 5, "Joint velocity", "qd", "velocity [deg/s]", deg),
-                   ("fig06_joint_acceleration", 6, "Joint acceleration", "qdd", "acceleration [deg/s²]", deg),
-                   ("fig07_joint_torque", 7, "Joint torque", "tau", "torque [N·m]", 1.0))
+    joint_specs = ((FIGURES[0], 4, "Joint displacement", "q", "angle [deg]", deg),
+                   (FIGURES[1], 5, "Joint velocity", "qd", "velocity [deg/s]", deg),
+                   (FIGURES[2], 6, "Joint acceleration", "qdd", "acceleration [deg/s²]", deg),
+                   (FIGURES[3], 7, "Joint torque", "tau", "torque [N·m]", 1.0))
     for stem, num, caption, key, unit, scale in joint_specs:
         panels = [(f"joint {i + 1} {unit}",
                    [(t, scale * o[key][:, i], _LABEL_OPT, _OPT),
@@ -175,19 +183,19 @@ def solution_figures(opt: dict, rigid: dict, sims: dict | None = None, title: st
     path = [(o["desired"][:, 0], o["desired"][:, 1], "desired path", _DES)]
     path += [(*(d[m] + k * (tip[m] - d[m])).T, label + scaled, style)
              for (label, style, _, tip, _, d, _), m in zip(cases, moving)]
-    figs["fig08_tip_path"] = _figure(8, "Tracking of the straight path", panels=[("tip y [m]", path)],
+    figs[FIGURES[4]] = _figure(8, "Tracking of the straight path", panels=[("tip y [m]", path)],
                                      xlabel="tip x [m]", **common)
     # no equal aspect: across the path the axis stretches so that the deviations show
 
     for stem, num, caption, des, idx, ylabel in (
-            ("fig09_x_position", 9, "Position on the x axis", "desired", 3, "tip x [m]"),
-            ("fig10_x_velocity", 10, "Velocity on the x axis", "desired_velocity", 4, "tip ẋ [m/s]")):
+            (FIGURES[5], 9, "Position on the x axis", "desired", 3, "tip x [m]"),
+            (FIGURES[6], 10, "Velocity on the x axis", "desired_velocity", 4, "tip ẋ [m/s]")):
         curves = [(t, o[des][:, 0], "desired", _DES)] + [(c[2], c[idx][:, 0], c[0], c[1]) for c in cases]
         figs[stem] = _figure(num, caption, panels=[(ylabel, curves)], marks=marks, **common)
 
     for stem, num, caption, a, b, ylabel, scale in (
-            ("fig11_position_error", 11, "Tracking error of position", 3, 5, "|tip − desired| [µm]", 1e6),
-            ("fig12_velocity_error", 12, "Tracking error of velocity", 4, 6,
+            (FIGURES[7], 11, "Tracking error of position", 3, 5, "|tip − desired| [µm]", 1e6),
+            (FIGURES[8], 12, "Tracking error of velocity", 4, 6,
              "|tip velocity − desired| [mm/s]", 1e3)):
         curves = [(c[2], scale * np.linalg.norm(c[a] - c[b], axis=1), c[0], c[1]) for c in cases]
         fig = figs[stem] = _figure(num, caption, panels=[(ylabel, curves)], marks=marks, **common)
