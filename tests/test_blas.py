@@ -43,8 +43,8 @@ def test_the_environment_sets_or_lifts_the_limit(monkeypatch):
 
 def test_the_library_entry_points_are_limited():
     from flexmotion.arm.exact import ExactArm
-    from flexmotion.arm.simulate import simulate
-    from flexmotion.arm.solve import solve
+    from flexmotion.arm.inverse_dynamics import solve
+    from flexmotion.arm.simulation import simulate
     from flexmotion.gantry.dynamics import simulate as gantry_simulate
     from flexmotion.gantry.study import run_design
     from flexmotion.gantry.sweep import beta_sweep

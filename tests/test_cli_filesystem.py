@@ -33,9 +33,10 @@ ARM = ROOT / "examples" / "arm_paper.toml"
 TORQUES = "t,tau1,tau2\n0,0,0\n0.1,0,0\n"
 
 # what each command computes: replaced by a trap, so a test fails if --out is checked after it
-COMPUTATIONS = [("flexmotion.gantry.study", "run_design"), ("flexmotion.gantry.dynamics", "simulate"),
+# (test_each_command_reaches_its_trap checks that each command does run one of them)
+COMPUTATIONS = [("flexmotion.gantry.study", "run_design"), ("flexmotion.gantry.stepping", "simulate"),
                 ("flexmotion.gantry.sweep", "beta_sweep"), ("flexmotion.arm.trajectory", "rigid_joint_trajectory"),
-                ("flexmotion.arm.simulate", "simulate"), ("flexmotion.arm.solve", "solve")]
+                ("flexmotion.arm.simulation", "simulate"), ("flexmotion.arm.inverse_dynamics", "solve")]
 
 # command -> argv given --out (rigid-torques writes one file, the others a folder)
 COMMANDS = {
@@ -85,6 +86,14 @@ def test_out_nobody_can_write_is_refused_before_computing(tmp_path, capsys, no_c
     assert_bad_input(rc, so, se, names="--out", problem=problem)
     assert se.startswith("flexmotion: error: --out: "), se
     assert (tmp_path / "a_file").read_text() == "x\n"
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_each_command_reaches_its_trap(tmp_path, capsys, no_computation, command):
+    """The control of the test above: with a writable --out each command does reach a trapped
+    computation, so a refusal there came before any computation."""
+    with pytest.raises(AssertionError, match="computed before checking --out"):
+        run(argv_for(command, tmp_path / "out", tmp_path), capsys)
 
 
 # --- read-only destinations (mode bits; as root with the DAC capabilities dropped) -----------

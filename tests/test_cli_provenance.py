@@ -157,7 +157,7 @@ def test_interrupt_while_the_files_move_in_puts_the_previous_result_back(tmp_pat
 
 
 def test_interrupt_into_a_new_folder_writes_nothing(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(pytest.importorskip("flexmotion.arm.solve"), "solve", interrupt)   # the module: arm.solve is the function too
+    monkeypatch.setattr("flexmotion.arm.inverse_dynamics.solve", interrupt)
     cfg = edit_toml(ARM, tmp_path, set=ARM_FAST)
     out = tmp_path / "out"
     rc, so, se = run(["arm", "solve", cfg, "--out", out, "--quiet"], capsys)
@@ -200,7 +200,7 @@ def test_an_unconverged_trajectory_says_so_in_its_first_line(tmp_path, capsys):
 
 
 def test_a_non_finite_trajectory_is_marked_too(tmp_path, capsys, monkeypatch):
-    from flexmotion.arm.solve import SolveResult
+    from flexmotion.arm.inverse_dynamics import SolveResult
     real = SolveResult.columns
 
     def with_a_nan(self):

@@ -34,7 +34,7 @@ def test_every_error_of_the_package_derives_from_the_base():
 
 
 def test_the_built_in_bases_are_kept():
-    from flexmotion.arm.simulate import SimulationError
+    from flexmotion.arm.simulation import SimulationError
     from flexmotion.arm.trajectory import ReachError
     from flexmotion.beam.model import BeamModelError
     assert issubclass(InputError, ValueError) and issubclass(SolverError, RuntimeError)
@@ -50,3 +50,26 @@ def test_the_old_import_paths_name_the_same_classes():
     from flexmotion.io.writers import OutputError as writers_output_error
     assert (design_solver_error, io_input_error, writers_output_error, cli_unconverged) == (
         SolverError, InputError, OutputError, Unconverged)
+
+
+def test_each_particular_error_is_an_input_or_a_solver_error():
+    """What a caller can catch: bad input (an unreachable path, a refinement with nothing to
+    meet) as InputError, a failed computation as SolverError."""
+    from flexmotion.arm.refine import RefineError
+    from flexmotion.arm.shooting import ShootingCostError
+    from flexmotion.arm.simulation import SimulationError
+    from flexmotion.arm.trajectory import ReachError
+    from flexmotion.gantry.setup import DynamicsError, FrictionStepError
+    assert issubclass(ReachError, InputError) and issubclass(RefineError, InputError)
+    assert all(issubclass(e, SolverError) for e in (SimulationError, ShootingCostError, DynamicsError,
+                                                     FrictionStepError))
+
+
+def test_solver_errors_keep_status_and_residual_through_pickling():
+    """A worker process's error reaches the caller with the solver's own account."""
+    import pickle
+    for kind in (SolverError, Unconverged):
+        err = pickle.loads(pickle.dumps(kind("direct: not converged", status="max_iter", residual=3e-4)))
+        assert type(err) is kind and str(err) == "direct: not converged"
+        assert (err.status, err.residual) == ("max_iter", 3e-4)
+    assert SolverError("x").status is None and SolverError("x").residual is None

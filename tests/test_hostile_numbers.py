@@ -321,7 +321,7 @@ def test_static_equilibrium_blames_gravity_only_when_the_links_would_bend_too_fa
 
 def test_arm_simulate_with_a_crushing_gravity_is_an_input_error():
     """Through the library's simulate (the command line's file check refuses 1e300 first)."""
-    from flexmotion.arm.simulate import simulate
+    from flexmotion.arm.simulation import simulate
     model = ArmModel(_paper_links(), ArmOptions(gravity=(1e300, 0.0)))
     with pytest.raises(InputError, match=r"^model\.gravity: "):
         simulate(model, [0.0, 1.0], [[0.0, 0.0], [0.0, 0.0]], [-0.5, 1.8], 0.1, 0.01)

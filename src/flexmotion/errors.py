@@ -5,7 +5,7 @@ solvers; the subclasses say which (and keep the built-in base a caller might alr
 ValueError for bad input, RuntimeError for a solver, OSError-like for an output folder). The
 command line maps them to its exit statuses: InputError and OutputError 2, SolverError 1,
 Unconverged 3. Errors particular to one computation live beside it and derive from these
-(arm.trajectory.ReachError, arm.simulate.SimulationError, gantry.dynamics.DynamicsError, ...).
+(arm.trajectory.ReachError, arm.simulation.SimulationError, gantry.setup.DynamicsError, ...).
 """
 
 from __future__ import annotations
