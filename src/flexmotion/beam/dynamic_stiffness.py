@@ -61,15 +61,15 @@ def exact_frequencies(model: BeamModel, n_modes: int = 3, rtol: float = 1e-13) -
     Uses the model's supports, springs and point masses; segments run between attachment
     points. Each frequency is bracketed by the Wittrick–Williams count and bisected to ``rtol``.
     """
-    if not model.uniform or any(a.hinge for a in model._attachments):
+    if not model.uniform or any(a.hinge for a in model.attachments):
         raise ValueError("exact_frequencies handles a uniform beam without hinges")
     EI, m, length = model.section.EI, model.section.mass_per_length, model.length
-    pts = np.union1d([0.0, length], [a.x for a in model._attachments])
+    pts = np.union1d([0.0, length], [a.x for a in model.attachments])
     pts = pts[np.concatenate([[True], np.diff(pts) > model.snap_distance])]
     seg = np.diff(pts)
     n_dof = 2 * pts.size
     fixed, spring, mass = set(), np.zeros(n_dof), np.zeros(n_dof)
-    for a in model._attachments:
+    for a in model.attachments:
         base = 2 * int(np.argmin(np.abs(pts - a.x)))  # the attachment's (snapped) point
         fixed.update(base + d for d in a.fix)
         for d, k in a.spring.items():

@@ -25,7 +25,8 @@ from ..errors import FlexmotionError
 from . import elements
 from .section import Section
 
-__all__ = ["RIGID_SPRING", "BeamModel", "BeamModelError", "Assembly", "StaticSolution", "ModalSolution"]
+__all__ = ["RIGID_SPRING", "Attachment", "BeamModel", "BeamModelError", "Assembly", "StaticSolution",
+           "ModalSolution"]
 
 W, THETA, THETA_RIGHT = 0, 1, 2  # local DOF index at a node; THETA_RIGHT: right of a hinge
 RIGID_SPRING = 1e10  # springs stiffer than this × the beam's own diagonal stiffness are held
@@ -36,7 +37,9 @@ class BeamModelError(FlexmotionError, ValueError):
 
 
 @dataclass
-class _Attachment:
+class Attachment:
+    """What is attached at one point x [m] of the beam, per DOF (0: deflection, 1: rotation)."""
+
     x: float
     fix: dict[int, float] = field(default_factory=dict)      # dof -> prescribed value
     spring: dict[int, float] = field(default_factory=dict)   # dof -> stiffness
@@ -62,15 +65,20 @@ class BeamModel:
         self.section = section
         self.n_elements = int(n_elements)
         self.distributed: list[tuple[float, float, float]] = []   # (q, start, end)
-        self._attachments: list[_Attachment] = []
+        self._attachments: list[Attachment] = []
         self._sections: list[tuple[float, Section]] = [(0.0, section)]
 
+    @property
+    def attachments(self) -> tuple[Attachment, ...]:
+        """The supports, springs, masses, loads and hinges, in the order they were added."""
+        return tuple(self._attachments)
+
     # -- description -------------------------------------------------------------------------
-    def _at(self, x: float) -> _Attachment:
+    def _at(self, x: float) -> Attachment:
         x = float(x)
         if not (0.0 <= x <= self.length) or not math.isfinite(x):
             raise ValueError(f"position x={x!r} is off the beam [0, {self.length}]")
-        a = _Attachment(x)
+        a = Attachment(x)
         self._attachments.append(a)
         return a
 
@@ -392,7 +400,7 @@ class StaticSolution:
         asm = self.assembly
         if i in asm.fixed:
             return float(asm.K[i] @ self.u - asm.f[i])
-        k = sum(a.spring.get(dof, 0.0) for a in self.model._attachments
+        k = sum(a.spring.get(dof, 0.0) for a in self.model.attachments
                 if abs(a.x - x) <= self.model.snap_distance)
         return -k * float(self.u[i])
 
