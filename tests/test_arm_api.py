@@ -59,7 +59,8 @@ def test_the_public_names_are_exported():
     assert {"ArmCase", "ArmProblem", "solve", "solve_verified", "METHODS", "SolveResult", "SimulationResult",
             "ExactArm", "rigid_torques", "rigid_ik", "straight_line"} <= set(arm.__all__)
     assert all(hasattr(arm, name) for name in arm.__all__)
-    for module in ("case", "problem", "methods", "inverse_dynamics", "simulation", "rigid", "verify", "refine", "model"):
+    modules = ("case", "problem", "methods", "inverse_dynamics", "simulation", "rigid", "verify", "refine", "model")
+    for module in modules:
         assert importlib.import_module(f"flexmotion.arm.{module}").__all__
 
 

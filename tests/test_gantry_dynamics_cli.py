@@ -55,7 +55,8 @@ def test_simulate_writes_the_files(simulate_run):
     for name in ("time_histories.png", "settling.png"):
         assert (folder / name).read_bytes()[:8] == PNG
     assert "settling time into +-5 um" in out
-    assert f"wrote 5 files to {folder}: timeseries.csv, summary.json, run.json, time_histories.png and settling.png" in out
+    assert (f"wrote 5 files to {folder}: timeseries.csv, summary.json, run.json, time_histories.png and "
+            "settling.png") in out
     assert not list(folder.parent.glob(".out.*"))
 
 
