@@ -61,6 +61,25 @@ def test_public_names_are_documented(package):
             assert (obj.__doc__ or "").strip(), f"{package}.{name} has no docstring"
 
 
+@pytest.mark.parametrize("package", ("flexmotion.gantry", "flexmotion.arm"))
+def test_public_functions_document_their_parameters(package):
+    """numpydoc: each public function with parameters has a Parameters section naming them all
+    (their units are stated there; read by a person, not by this test)."""
+    mod = importlib.import_module(package)
+    for name in mod.__all__:
+        obj = getattr(mod, name)
+        if not inspect.isfunction(obj):
+            continue
+        params = [p for p in inspect.signature(obj).parameters if p not in ("self", "cls")]
+        doc = obj.__doc__ or ""
+        if params:
+            assert "Parameters\n" in doc, f"{package}.{name} has no Parameters section"
+            section = doc.split("Parameters", 1)[1]
+            # a parameter line names it, alone or among others: "start, end : array_like"
+            missing = [p for p in params if not re.search(rf"^\s*(\*{{0,2}}\w+,\s*)*\*{{0,2}}{p}\b", section, re.M)]
+            assert not missing, f"{package}.{name}: parameters not documented: {missing}"
+
+
 def _imports(path: Path):
     tree = ast.parse(path.read_text(encoding="utf-8"))
     for node in ast.walk(tree):

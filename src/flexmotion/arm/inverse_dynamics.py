@@ -480,12 +480,45 @@ def solve_verified(problem: ArmProblem, method: str | None = None, verify: bool 
     (:meth:`SolveResult.refine`). Only a converged solution is simulated; a failed simulation
     leaves the plain solution with ``verification_error`` saying why.
 
+    The solve is Kim & Lee's inverse kinematics by optimal control, the OCP (3.3)–(3.9) with
+    the boundary conditions (3.18) at the static poses (2.6), and the inverse dynamics of
+    Sec. 3.6, τ = M_rr q̈_r + M_re q̈_e + f_r (Eq. (2.1)); the verification simulates
+    τ in the exact model, open loop (and with a joint PD loop when ``problem.verify`` asks).
+
+    Parameters
+    ----------
+    problem : ArmProblem
+        Model, path, weights, horizon [s], output grid [s] and the verification settings.
+    method : str, optional
+        A name of :data:`METHODS` ("direct", "shooting"); default ``problem.method``.
+    verify : bool
+        Run the torques in the geometrically exact model (default True); False returns the
+        plain :func:`solve`.
+    refine : bool, optional
+        Correct the torques until the exact model's tip holds ``problem.tolerance_m`` [m];
+        default: when that tolerance is set.
+    progress : callable, optional
+        ``progress(message)`` is told what each stage does.
+    title : str
+        For the figures.
+
+    Returns
+    -------
+    SolveResult
+        The joint motion [rad, rad/s, rad/s²] and torques [N m] on the output grid, with the
+        verification (and refinement) when they ran.
+
     Raises
     ------
     RefineError
         ``refine`` without a tolerance, or the exact model cannot be built (Rayleigh damping).
     InputError
         The verification's simulations would not fit in memory (``ocp.verify.t_settle``).
+    ReachError
+        The path leaves the arm's reach or passes a singularity.
+    SolverError
+        The numbers left double precision (a solver that does not converge returns a result
+        whose ``solution.converged`` is False).
     """
     tolerance = problem.tolerance_m
     refine = (tolerance is not None) if refine is None else refine

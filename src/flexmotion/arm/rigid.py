@@ -87,10 +87,36 @@ def rigid_torque_history(model, path, t, ik_guess, redundancy=None) -> RigidTorq
     ``ik_guess`` [rad], resolved by ``redundancy`` for a redundant arm) and its rigid-model
     torques (trajectory.rigid_torques; Kim & Lee Sec. 4.4, Eqs. (4.1)–(4.4) for a line).
 
+    The torques are those of Eq. (2.1) with the links undeformed (q_e ≡ 0): the
+    "non-optimised" feed-forward the paper compares the optimal-control torques with.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The arm (N = ``model.n_joints`` joints).
+    path : callable
+        t (n_t,) [s] → (x̄, x̄̇, x̄̈), each (n_t, 2) [m, m/s, m/s²], or (n_t, 3) with the tool
+        angle [rad, rad/s, rad/s²] (:func:`~flexmotion.arm.trajectory.rigid_motion`).
+    t : array_like, shape (n_t,)
+        Increasing output times [s].
+    ik_guess : array_like, shape (N,)
+        Joint angles near the start pose [rad]: selects the IK branch (the elbow).
+    redundancy : MinimumNorm, optional
+        The resolution of a redundant arm; None when the task determines the joints.
+
+    Returns
+    -------
+    RigidTorques
+        ``t`` (n_t,) [s]; q, qd, qdd (n_t, N) [rad, rad/s, rad/s²]; tau (n_t, N) [N m].
+
     Raises
     ------
     ReachError
         The path leaves the reach or passes a singularity.
+    ValueError
+        A redundant arm (fewer task coordinates than joints) without ``redundancy``.
+    InputError
+        The rigid-model torques are not finite (a move too fast for double precision).
     """
     t = np.asarray(t, float)
     q, qd, qdd = rigid_motion(model, path, t, ik_guess, redundancy)

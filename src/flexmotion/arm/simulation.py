@@ -282,7 +282,60 @@ def simulate(model: ArmModel, t_samples, tau_samples, q0_r, t_end: float, dt_out
     ``feedback``: a joint PD loop around a reference trajectory, added to the torques.
     ``stats``: the CVODES counters plus ``integrator``, ``jit``, ``compiled`` (the compiled
     right-hand side ran), ``cache_hit`` (it was built before: in this process or on disk),
-    ``build_s`` (setting up, compiling included)."""
+    ``build_s`` (setting up, compiling included).
+
+    The equations of motion are Kim & Lee's partitioned form, Eqs. (2.1)–(2.2), with the
+    start's elastic coordinates from the static equilibrium (2.6) and the tip and its velocity
+    from Eq. (2.3).
+
+    Parameters
+    ----------
+    model : ArmModel
+        The reduced model: N = ``model.n_joints`` joints, n = ``model.n`` coordinates.
+    t_samples : array_like, shape (n_s,)
+        Increasing sample times of the torques [s].
+    tau_samples : array_like, shape (n_s, N)
+        Joint torques [N m], linear between samples, held before the first and after the last.
+    q0_r : array_like, shape (N,)
+        Initial joint angles [rad].
+    t_end : float
+        End time of the simulation [s] (it starts at 0).
+    dt_out : float
+        Step of the output grid [s]; it also bounds the integration step.
+    rtol : float
+        Relative tolerance of CVODES [-] (default 1e-8).
+    atol : float
+        Absolute tolerance of CVODES, in the units of each state [rad, m, rad/s, m/s]
+        (default 1e-10).
+    qe0 : array_like, shape (n − N,), optional
+        Initial elastic (modal) coordinates [m]; default the static equilibrium (2.6) at ``q0_r``.
+    qd0 : array_like, shape (n,), optional
+        Initial rates, joints [rad/s] then elastic coordinates [m/s]; default zero (rest).
+    integrator : str
+        "auto", "bdf" or "adams" (above).
+    jit : bool
+        Compile the right-hand side to C (above).
+    feedback : JointFeedback, optional
+        A joint PD loop around a reference trajectory, its torque added to ``tau_samples``.
+
+    Returns
+    -------
+    SimulationResult
+        t (n_t,) [s]; q, qd (n_t, n) [rad, m; rad/s, m/s]; tip and tip_velocity (n_t, 2)
+        [m, m/s]; the CVODES ``stats``.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``integrator``.
+    InputError
+        The output grid (``t_end``/``dt_out``) would not fit in memory, or gravity would bend
+        the links beyond the model's validity in the static equilibrium.
+    SolverError
+        The static equilibrium (2.6) is not found.
+    SimulationError
+        CVODES gave up.
+    """
     N, n = model.n_joints, model.n
     # the output grid must fit in memory (io/limits.py): the command's --t-end over --dt-out
     check_grid("--t-end, --dt-out", t_end / dt_out, f"{dt_out:g} s over a {t_end:g} s simulation",

@@ -28,7 +28,27 @@ def cycloidal(t, t0: float, duration: float):
 
 
 def straight_line(t, start, end, t0: float, duration: float):
-    """Position, velocity and acceleration (n_t, 2) along a straight line, Eqs. (4.1)–(4.3) [m]."""
+    """Position, velocity and acceleration (n_t, 2) along a straight line, Eqs. (4.1)–(4.3) [m].
+
+    x̄(t) = start + Δ(t)(end − start), with the cycloidal profile Δ of Eq. (4.4) (:func:`cycloidal`):
+    at rest at ``start`` before t0 and at ``end`` after t0 + duration.
+
+    Parameters
+    ----------
+    t : array_like, shape (n_t,)
+        Times [s].
+    start, end : array_like, shape (d,)
+        The line's end points [m], d = 2 for the tip (x, y).
+    t0 : float
+        Start of the move [s].
+    duration : float
+        Duration T of the move [s], > 0.
+
+    Returns
+    -------
+    (pos, vel, acc) : tuple of ndarray, each (n_t, d)
+        x̄ [m], x̄̇ [m/s] and x̄̈ [m/s²] at the times ``t``.
+    """
     start, end = np.asarray(start, float), np.asarray(end, float)
     d, dd, ddd = cycloidal(t, t0, duration)
     delta = end - start
@@ -65,7 +85,33 @@ def rigid_ik(model, target, q_guess, tol: float = 1e-12, max_iter: int = 50) -> 
     """Joint angles q_r with y(q_r, 0) = target (Eq. (3.1), first line), by Newton's method
     with the pseudo-inverse φ_r⁺ (minimum-norm steps for a redundant arm). ``target``: the tip
     (x, y) [m], or (x, y, tool angle [rad]) for an oriented task (``task_functions``).
-    ``q_guess`` selects the elbow (and, for a redundant arm, the pose near which it ends)."""
+    ``q_guess`` selects the elbow (and, for a redundant arm, the pose near which it ends).
+
+    Parameters
+    ----------
+    model : ArmModel
+        The arm; its tip (Eq. (2.3)) with the links undeformed (q_e = 0).
+    target : array_like, shape (2,) or (3,)
+        Tip position (x, y) [m], or (x, y [m], tool angle [rad]) for an oriented task.
+    q_guess : array_like, shape (N,)
+        Starting joint angles of Newton's method [rad]: chooses the IK branch.
+    tol : float
+        Convergence tolerance on the Euclidean norm of the task residual [m] (with the tool
+        angle: its [rad] in the same norm) (default 1e-12).
+    max_iter : int
+        Largest number of Newton steps [-] (default 50).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        The joint angles q_r [rad].
+
+    Raises
+    ------
+    ReachError
+        The task Jacobian becomes singular on the way (smallest singular value < 1e-9), or the
+        target is out of reach (no convergence in ``max_iter`` steps).
+    """
     q = np.asarray(q_guess, float).copy()
     zeros = np.zeros(model.n_elastic)
     target = np.asarray(target, float)
@@ -139,7 +185,40 @@ def rigid_joint_trajectory(model, t, x, xd, xdd, q_guess, tol: float = 1e-12, ma
 def rigid_motion(model, path, t, q_guess, redundancy=None):
     """q_r*, q̇_r*, q̈_r* (n_t, N) of Eq. (3.1) at the increasing times ``t`` [s] for the task path
     ``path``: pointwise IK when the task determines the joints, else by ``redundancy``
-    (:class:`MinimumNorm`) integrated from t[0]."""
+    (:class:`MinimumNorm`) integrated from t[0].
+
+    Eq. (3.1): y(q_r*) = x̄, q̇_r* = φ_r⁺ x̄̇, q̈_r* = φ_r⁺ (x̄̈ − γ), φ_r and γ from the tip
+    kinematics (2.3) (pointwise IK, :func:`rigid_joint_trajectory`), or the resolved-rate law
+    of :class:`MinimumNorm`.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The arm (N = ``model.n_joints`` joints); rigid links (q_e = 0).
+    path : callable
+        t (n_t,) [s] → (x̄, x̄̇, x̄̈), each (n_t, 2) [m, m/s, m/s²], or (n_t, 3) with the tool
+        angle [rad, rad/s, rad/s²] (e.g. :class:`StraightPath`, :class:`OrientedPath`).
+    t : array_like, shape (n_t,)
+        Increasing times [s].
+    q_guess : array_like, shape (N,)
+        Joint angles near the start pose [rad]: selects the IK branch (the elbow).
+    redundancy : MinimumNorm, optional
+        How to resolve a redundant arm (more joints than task coordinates); None when the task
+        determines the joints.
+
+    Returns
+    -------
+    (q, qd, qdd) : tuple of ndarray, each (n_t, N)
+        q_r* [rad], q̇_r* [rad/s] and q̈_r* [rad/s²] at the times ``t``.
+
+    Raises
+    ------
+    ValueError
+        Fewer task coordinates than joints and no ``redundancy``.
+    ReachError
+        The path leaves the reach, passes a singular configuration, or the minimum-norm motion
+        leaves the path (by more than 1e-9 m) or cannot be integrated.
+    """
     t = np.asarray(t, float)
     if redundancy is None:
         return rigid_joint_trajectory(model, t, *path(t), q_guess)
@@ -205,7 +284,32 @@ class MinimumNorm:
 def rigid_torques(model, q, qd, qdd) -> np.ndarray:
     """Joint torques of the rigid arm, Eq. (2.1) with q_e ≡ 0 [N·m], shape (n_t, N); an
     InputError naming the move if they are not finite (a move too fast, or links too heavy, for
-    double precision)."""
+    double precision).
+
+    τ = M_rr(q_r, 0) q̈_r + f_r(q_r, 0, q̇_r, 0): the first N rows of Eq. (2.1) with the elastic
+    coordinates, rates and accelerations zero (``model.inverse``).
+
+    Parameters
+    ----------
+    model : ArmModel
+        The arm (N = ``model.n_joints`` joints).
+    q : ndarray, shape (n_t, N)
+        Joint angles q_r [rad].
+    qd : ndarray, shape (n_t, N)
+        Joint rates q̇_r [rad/s].
+    qdd : ndarray, shape (n_t, N)
+        Joint accelerations q̈_r [rad/s²].
+
+    Returns
+    -------
+    ndarray, shape (n_t, N)
+        Joint torques τ [N m].
+
+    Raises
+    ------
+    InputError
+        A torque is not finite (key "move").
+    """
     from ..io.errors import InputError
     z = np.zeros((q.shape[0], model.n_elastic))
     inv = model.inverse.map(q.shape[0])

@@ -99,6 +99,22 @@ def pd_gains(model: ArmModel, q_r, bandwidth_hz: float = 2.0, damping: float = 0
     the example's start pose 1.0 and 2.2 Hz with ratios 0.10 and 0.20). k_d acting on the hub
     inertias alone (the elastic coordinates free) adds fast real poles (there 0.3 and 2.5 kHz):
     the closed loop is stiff and ``simulate(integrator="auto")`` picks BDF.
+
+    Parameters
+    ----------
+    model : ArmModel
+        The reduced model, whose mass matrix M of Eq. (2.1) gives J.
+    q_r : array_like, shape (N,)
+        Joint angles at which J is taken [rad] (the elastic coordinates zero).
+    bandwidth_hz : float
+        Loop frequency f = ω/2π [Hz] (default 2).
+    damping : float
+        Damping ratio ζ of each joint's loop [-] (default 0.7).
+
+    Returns
+    -------
+    (kp, kd) : tuple of ndarray, each (N,)
+        Proportional gains k_p [N m/rad] and derivative gains k_d [N m s/rad].
     """
     N = model.n_joints
     q = np.concatenate([np.asarray(q_r, float), np.zeros(model.n_elastic)])
@@ -122,7 +138,62 @@ def verify_feedforward(model, t, tau, q_ref, qd_ref, desired, t0: float, tf: flo
     ignored). ``t_end`` [s] defaults to the later of t[-1] and tf + (tf − t0) (at least one
     move duration of rest), ``dt_out`` [s] to the sample step t[1] − t[0]; ``gains`` (k_p, k_d)
     to ``pd_gains`` at q_ref[0] (a reduced model's); ``rtol``, ``atol`` are the integrator's
-    tolerances."""
+    tolerances.
+
+    The simulations integrate the equations of motion (2.1)–(2.2) (reduced or exact model); the
+    tip r and its velocity ṙ are those of Eq. (2.3), the desired path x̄(t) that of Eq. (2.4).
+
+    Parameters
+    ----------
+    model : ArmModel or ExactArm
+        The model to simulate (N = ``model.n_joints`` joints).
+    t : array_like, shape (n_t,)
+        Increasing sample times of the torques and the reference [s].
+    tau : array_like, shape (n_t, N)
+        Feed-forward joint torques [N m], linear between samples, held after the last.
+    q_ref, qd_ref : array_like, shape (n_t, N)
+        Reference joint angles [rad] and rates [rad/s]: the PD loop's reference and, at t[0],
+        the start state.
+    desired : callable
+        t (n,) [s] → (x̄, x̄̇, ...), the desired tip position (n, 2) [m] and velocity (n, 2) [m/s].
+    t0, tf : float
+        Start and end of the motion [s]: the window of the tracking errors; the residual
+        vibration is measured from tf.
+    t_end : float, optional
+        End of the simulations [s]; default max(t[-1], tf + (tf − t0)).
+    dt_out : float, optional
+        Output step of the simulations [s]; default t[1] − t[0].
+    qe0 : array_like, optional
+        Initial elastic coordinates [m] (reduced model: modal coordinates, shape (n − N,);
+        exact model: shape amplitudes); default the static equilibrium (2.6).
+    gains : tuple of array_like, optional
+        (k_p [N m/rad], k_d [N m s/rad]), each (N,); default :func:`pd_gains` at q_ref[0],
+        required with an exact model.
+    integrator : str
+        "auto", "bdf" or "adams" (reduced model only; :func:`~flexmotion.arm.simulation.simulate`).
+    rtol : float
+        Relative tolerance of CVODES [-] (default 1e-8).
+    atol : float
+        Absolute tolerance of CVODES, in the units of each state [rad, m, rad/s, m/s]
+        (default 1e-10).
+    loops : tuple of str
+        Which runs: "open_loop" and/or "pd" (the joint PD loop around ``q_ref``, ``qd_ref``).
+
+    Returns
+    -------
+    dict
+        ``{loop: (TrackingFigures, SimulationResult)}`` for each name of ``loops``: the tracking
+        errors [m, m/s] and the simulation.
+
+    Raises
+    ------
+    ValueError
+        An exact model without ``gains``, or too few samples around the motion for the figures.
+    InputError
+        The output grid would not fit in memory, or (exact model) bad tolerances or torques.
+    SimulationError
+        The integrator gave up.
+    """
     t = np.asarray(t, float)
     q_ref, qd_ref = np.asarray(q_ref, float), np.asarray(qd_ref, float)
     t_end = max(t[-1], tf + (tf - t0)) if t_end is None else t_end

@@ -348,7 +348,36 @@ def settling_bound(settling_time, req: Requirements, n_grid: int = 17, xtol: flo
     """The settling-time bound: the β for which the simulated move settles into ±settling_band
     within settling_time_limit. ``settling_time(β)`` [s] returns inf when the move does not
     settle. Found on a grid of ``n_grid`` points in t = β/(1+β) and refined by bisection to
-    ``xtol`` in t (a settling time can jump with β, see :func:`criterion_bound`)."""
+    ``xtol`` in t (a settling time can jump with β, see :func:`criterion_bound`).
+
+    The settling-time requirement is the project's fourth bound on β beside the three of the
+    paper's Fig. 10 (Park et al. 2003; docs/gantry_dynamics.md); it implements no equation of
+    the paper.
+
+    Parameters
+    ----------
+    settling_time : callable
+        β [-] → settling time [s] of the simulated move into ±``req.settling_band`` after the
+        command ends, inf when it does not settle; called at β = 0 and β = inf too (joints
+        pinned and clamped).
+    req : Requirements
+        Gives ``settling_time_limit`` [s] (must be set) and ``settling_band`` [m].
+    n_grid : int
+        Number of grid points in t = β/(1+β) ∈ [0, 1] [-] (default 17).
+    xtol : float
+        Bisection tolerance in t = β/(1+β) [-] (default 1e-5).
+
+    Returns
+    -------
+    Bound
+        The lower bound "settling_min" (unit "s"): the admissible intervals of β [-], the
+        settling times at β = 0 and β = inf [s], and the jump across a crossing as residual [s].
+
+    Raises
+    ------
+    ValueError
+        ``req`` has no ``settling_time_limit``.
+    """
     if req.settling_time_limit is None:
         raise ValueError("the requirements have no settling_time_limit")
     return criterion_bound("settling_min", "lower",

@@ -221,7 +221,42 @@ class Cycloidal(Profile):
 
 def make_profile(kind: str, distance: float, max_velocity: float, max_acceleration: float,
                  jerk: float | None = None, start: float = 0.0, start_time: float = 0.0) -> Profile:
-    """A profile by name: 'trapezoidal', 's_curve' (needs ``jerk``) or 'cycloidal'."""
+    """A profile by name: 'trapezoidal', 's_curve' (needs ``jerk``) or 'cycloidal'.
+
+    The profile is a command g(t) of Eq. (6) of Park et al. (2003) for the Y-axes, or the
+    head's move f(t) along the X-beam (module docstring); it takes the shortest rest-to-rest
+    time the limits allow.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`PROFILE_KINDS`: "trapezoidal", "s_curve" or "cycloidal".
+    distance : float
+        Signed length D of the move [m] (either sign; 0 holds ``start``).
+    max_velocity : float
+        Velocity limit v [m/s], > 0.
+    max_acceleration : float
+        Acceleration limit a [m/s²], > 0.
+    jerk : float, optional
+        Jerk limit j [m/s³], > 0; needed by (and used only for) "s_curve".
+    start : float
+        Position at the start of the move [m] (default 0).
+    start_time : float
+        Time t₀ when the move begins [s] (default 0).
+
+    Returns
+    -------
+    Profile
+        A :class:`Trapezoidal`, :class:`SCurve` or :class:`Cycloidal`; called at times t [s]
+        it returns the position [m], velocity [m/s] and acceleration [m/s²], arrays of the
+        shape of t.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``kind``, an "s_curve" without ``jerk``, or a limit that is not a positive
+        finite number.
+    """
     if kind == "trapezoidal":
         return Trapezoidal(distance, max_velocity, max_acceleration, start, start_time)
     if kind == "s_curve":

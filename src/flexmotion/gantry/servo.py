@@ -55,7 +55,29 @@ class PIDGains:
 def gains_from_bandwidth(mass: float, bandwidth_hz: float, damping: float,
                          integral_ratio: float = 0.25) -> PIDGains:
     """PID gains placing the rigid axis's closed-loop poles at (s + p)(s² + 2ζωs + ω²),
-    ω = 2π·bandwidth_hz, p = integral_ratio·ω (module docstring). mass [kg]."""
+    ω = 2π·bandwidth_hz, p = integral_ratio·ω (module docstring). mass [kg].
+
+    Pole placement on m s² = −(K_d s + K_p + K_i/s)(y − r): K_p = m(ω² + 2ζωp),
+    K_d = m(2ζω + p), K_i = m p ω². This is the project's servo (docs/gantry_dynamics.md,
+    "Servo"), not an equation of Park et al. (2003), who do not model the servo loops.
+
+    Parameters
+    ----------
+    mass : float
+        Rigid mass m the axis carries [kg] (:func:`~flexmotion.gantry.setup.rigid_axis_mass`:
+        carriage, reflected rotor, half the beam and head).
+    bandwidth_hz : float
+        Target closed-loop bandwidth f_bw [Hz]; ω = 2π f_bw [rad/s].
+    damping : float
+        Damping ratio ζ of the complex pole pair [-].
+    integral_ratio : float
+        The real integral pole p as a fraction of ω [-] (default 0.25).
+
+    Returns
+    -------
+    PIDGains
+        K_p [N/m], K_i [N/(m s)] and K_d [N s/m] of one axis.
+    """
     w = 2 * math.pi * bandwidth_hz
     p = integral_ratio * w
     return PIDGains(kp=mass * (w * w + 2 * damping * w * p), ki=mass * p * w * w,

@@ -55,7 +55,42 @@ def check_friction_step(setup: DynamicSetup, prep: Preparation | None = None) ->
 def simulate(setup: DynamicSetup, beta: float, prep: Preparation | None = None) -> SimulationResult:
     """Simulate the move at stiffness ratio β from rest in the equilibrium the servos hold at
     the start (encoder offsets and loads included). Raises :class:`DynamicsError` when the
-    closed loop is unstable or a carriage self-locks."""
+    closed loop is unstable or a carriage self-locks.
+
+    The X-beam (FE, joints K = 6EIβ/l to the carriages) on the two servo-driven carriages,
+    stepped as one exact discrete recursion x_{k+1} = A x_k + B w_k (docs/gantry_dynamics.md).
+    The histories give the head error e_F = w(f, t) − g(t) of Park et al. (2003), Eqs. (5)–(6),
+    the joint moments and forces (the dynamic counterparts of Eqs. (11)–(14) and (16)), and,
+    with the carriage geometry, the driving forces F_By of the carriage equilibrium,
+    Eqs. (18)–(22), with the roll moment M_t of Eq. (15) and self-locking by Eq. (23).
+
+    Parameters
+    ----------
+    setup : DynamicSetup
+        Gantry, drive, servo, move, mismatch, options and the settling band [m].
+    beta : float
+        Joint stiffness ratio β = k l/(6EI) [-], ≥ 0; inf clamps the joints.
+    prep : Preparation, optional
+        The β-independent part (mesh, time grid, command samples, gravity loads) of ``setup``,
+        to reuse across calls; built from ``setup`` when None.
+
+    Returns
+    -------
+    SimulationResult
+        Time histories over t (n_t,) [s] (``head_error_m``, ``joint_moment1_Nm``, ...; units in
+        the names), the settling time [s], the closed-loop and FE modes [Hz] and notes.
+
+    Raises
+    ------
+    ValueError
+        ``drive.lm_friction`` without the gantry's carriage geometry.
+    FrictionStepError
+        The regularised Coulomb friction is too steep for the sample time
+        (:func:`check_friction_step`, and again with the simulated loads).
+    DynamicsError
+        The plant cannot be built (mass matrix not positive definite), the closed loop is
+        unstable (spectral radius ≥ 1), or a carriage self-locks (Eq. (23)).
+    """
     t0 = time.perf_counter()
     prep = prep or Preparation(setup)
     g, d, mm = setup.gantry, setup.drive, setup.mismatch
