@@ -17,8 +17,8 @@ import flexmotion
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "flexmotion"
 EXAMPLES = ROOT / "examples"
-PACKAGES = ("flexmotion", "flexmotion.gantry", "flexmotion.arm", "flexmotion.beam", "flexmotion.io",
-            "flexmotion.errors", "flexmotion.blas")
+PACKAGES = ("flexmotion", "flexmotion.gantry", "flexmotion.arm", "flexmotion.studies", "flexmotion.beam",
+            "flexmotion.io", "flexmotion.errors", "flexmotion.blas")
 
 
 def modules():
@@ -36,7 +36,7 @@ def source_files():
 
 def test_subpackages_are_attributes_of_the_package():
     import flexmotion as fm
-    for name in ("gantry", "arm", "beam", "io", "plots", "errors", "blas"):
+    for name in ("gantry", "arm", "studies", "beam", "io", "plots", "errors", "blas"):
         assert inspect.ismodule(getattr(fm, name)), name
     with pytest.raises(AttributeError):
         fm.no_such_thing  # noqa: B018

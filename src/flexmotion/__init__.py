@@ -16,6 +16,8 @@ gantry  Dual-drive gantry: closed forms of Park et al. (KSME Int. J. 17(4), 2003
         the design procedure (Fig. 10) and the gantry in time.
 arm     Planar flexible multi-link arm (Kim & Lee): the reduced and the geometrically exact
         models, inverse kinematics by optimal control, inverse dynamics, verification.
+studies Many independent runs (a tolerance Monte Carlo, ...) on Dask: a local cluster, an
+        existing one or in-process; chunked, resumable, bit-identical whatever the workers.
 beam    Euler–Bernoulli finite elements shared by the gantry and the arm.
 io      The machine files (TOML) translated into domain objects, and the result writers.
 plots   Figures (pure functions that return matplotlib figures).
@@ -37,12 +39,12 @@ __version__ = "0.1.0"
 
 __all__ = [
     "load", "machine_kind",
-    "gantry", "arm", "beam", "io", "plots", "errors", "blas",
+    "gantry", "arm", "studies", "beam", "io", "plots", "errors", "blas",
     "FlexmotionError", "InputError", "OutputError", "SolverError", "Unconverged",
     "__version__",
 ]
 
-_SUBPACKAGES = ("gantry", "arm", "beam", "io", "plots", "blas")
+_SUBPACKAGES = ("gantry", "arm", "studies", "beam", "io", "plots", "blas")
 
 
 def __getattr__(name: str):
