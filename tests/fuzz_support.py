@@ -9,8 +9,9 @@ A case is a shipped example (examples/*.toml, parsed with tomllib) plus one or a
 dependency). The places a mutation can hit are not listed by hand: :func:`slots` walks the
 pydantic models (``model_fields``, each field's annotation and its ``Field``/``Annotated``
 constraints: gt, ge, lt, le, min_length, max_length, allow_inf_nan, Literal choices, nested
-models, lists of models) alongside the example's data, so a new field is fuzzed as soon as it
-is declared, and a field type this module cannot generate fails ``spec_of`` loudly.
+models, lists of models, tables of models under names from a known set: MAPPING_KEYS)
+alongside the example's data, so a new field is fuzzed as soon as it is declared, and a field
+type this module cannot generate fails ``spec_of`` loudly.
 
 A mutation sets a field to a value drawn from its spec (valid, at a boundary of its range,
 extreme magnitudes such as 1e300 / 1e-300 / 5e-324, or invalid: out of range, nan / inf, wrong
@@ -86,8 +87,9 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from flexmotion.cli import main
+from flexmotion.gantry.tolerances import PARAMETERS
 from flexmotion.io.arm_config import ArmConfig
-from flexmotion.io.gantry_config import GantryConfig
+from flexmotion.io.gantry_config import GantryConfig, ToleranceConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES_DIR = ROOT / "examples"
@@ -266,12 +268,23 @@ class Table:
 
 
 @dataclasses.dataclass(frozen=True)
+class Mapping:
+    """A table of tables of ``value`` keyed by names from a known set ([tolerances]:
+    "beam.EI" = { distribution = ... })."""
+    keys: tuple
+    value: Table
+
+
+@dataclasses.dataclass(frozen=True)
 class Either:
     options: tuple
     optional: bool                  # None allowed: in TOML, the key left out
 
 
-Spec = Number | Boolean | Text | Choice | Sequence | Table | Either
+Spec = Number | Boolean | Text | Choice | Sequence | Table | Mapping | Either
+
+# the known keys of each dict[str, Model] field, by the model of its values
+MAPPING_KEYS = {ToleranceConfig: tuple(PARAMETERS)}
 
 _CONSTRAINTS = ("gt", "ge", "lt", "le", "min_length", "max_length", "allow_inf_nan")
 
@@ -311,6 +324,9 @@ def spec_of(tp, metadata=()) -> Spec:
     if origin is list:
         (item,) = typing.get_args(tp)
         return Sequence(spec_of(item), c.get("min_length", 0), c.get("max_length"), coerces)
+    if origin is dict and typing.get_args(tp)[0] is str and typing.get_args(tp)[1] in MAPPING_KEYS:
+        model = typing.get_args(tp)[1]
+        return Mapping(MAPPING_KEYS[model], Table(model))
     if tp is bool:
         return Boolean()
     if tp in (int, float):
@@ -335,6 +351,8 @@ def _tables_in(spec: Spec) -> list[type]:
         return [m for o in spec.options for m in _tables_in(o)]
     if isinstance(spec, Sequence):
         return _tables_in(spec.item)
+    if isinstance(spec, Mapping):
+        return _tables_in(spec.value)
     return []
 
 
@@ -386,6 +404,16 @@ def _sequence_option(spec: Spec) -> Sequence | None:
     return None
 
 
+def _mapping_option(spec: Spec) -> Mapping | None:
+    if isinstance(spec, Mapping):
+        return spec
+    if isinstance(spec, Either):
+        for o in spec.options:
+            if isinstance(o, Mapping):
+                return o
+    return None
+
+
 def slots(model: type[BaseModel], data, prefix: tuple = (), reachable: bool = True) -> list[Slot]:
     """Every field of ``model`` (and of its sub-models, also those absent from ``data``), every
     element of a list in ``data``; derived from ``model_fields``."""
@@ -398,6 +426,13 @@ def slots(model: type[BaseModel], data, prefix: tuple = (), reachable: bool = Tr
         out.append(Slot(path, spec, required, present, reachable and is_dict, value, model))
         sub = _table_option(spec)
         seq = _sequence_option(spec)
+        mapping = _mapping_option(spec)
+        if mapping is not None:     # each entry's table, at path + (key,); a first known key's when none
+            entries = {k: v for k, v in value.items() if isinstance(v, dict)} if isinstance(value, dict) else {}
+            for k, v in entries.items():
+                out.extend(slots(mapping.value.model, v, path + (k,), reachable))
+            if not entries:
+                out.extend(slots(mapping.value.model, {}, path + (mapping.keys[0],), False))
         if sub is not None:
             out.extend(slots(sub, value if isinstance(value, dict) else {}, path,
                              reachable and isinstance(value, dict)))
@@ -419,8 +454,11 @@ def present_tables(model: type[BaseModel], data: dict) -> list[tuple[tuple, type
     found = [((), model)]
     for s in slots(model, data):
         m = _table_option(s.spec)
+        mapping = _mapping_option(s.spec)
         if s.present and m is not None and isinstance(s.value, dict):
             found.append((s.path, m))
+        if s.present and mapping is not None and isinstance(s.value, dict):
+            found += [(s.path + (k,), mapping.value.model) for k, v in s.value.items() if isinstance(v, dict)]
     return found
 
 
@@ -550,6 +588,9 @@ def valid_value(spec: Spec, example=None, category: str = "valid", cheap: bool =
         if isinstance(example, dict):
             return st.just(copy.deepcopy(example))
         return table_value(spec.model, category, cheap=cheap)
+    if isinstance(spec, Mapping):       # one or two known keys (cross-field rules may refuse an entry)
+        return st.dictionaries(st.sampled_from(spec.keys), valid_value(spec.value, None, category, cheap),
+                               min_size=1, max_size=2)
     raise TypeError(spec)
 
 
@@ -615,6 +656,13 @@ def invalid_value(spec: Spec, example=None) -> st.SearchStrategy:
         bad = st.sampled_from([1, "x", 0.5, True, [], [{}]]).map(lambda v: (v, "wrong-type"))
         empty = st.just(({}, "empty-table"))
         return st.one_of(bad, empty)
+    if isinstance(spec, Mapping):
+        bad = st.sampled_from([1, "x", 0.5, True, [], [{}]]).map(lambda v: (v, "wrong-type"))
+        entry = st.tuples(st.sampled_from(spec.keys), invalid_value(spec.value)).map(
+            lambda t: ({t[0]: t[1][0]}, "bad-entry:" + t[1][1]))
+        unknown = st.tuples(st.sampled_from(spec.keys).flatmap(lambda k: st.sampled_from(_near_miss(k))),
+                            valid_value(spec.value)).map(lambda t: ({t[0]: t[1]}, "unknown-name"))
+        return st.one_of(bad, entry, unknown)
     raise TypeError(spec)
 
 
@@ -673,6 +721,10 @@ def refuses(spec: Spec, value) -> bool | None:
             return True
         verdicts = [refuses(fields[k][0], v) for k, v in value.items() if k in fields]
         return True if any(v is True for v in verdicts) else None
+    if isinstance(spec, Mapping):       # an unknown name is the loader's refusal, not the field's
+        if not isinstance(value, dict):
+            return True
+        return True if any(refuses(spec.value, v) is True for v in value.values()) else None
     return None
 
 
@@ -791,8 +843,8 @@ def mutation(draw, model: type[BaseModel], data: dict, mix: dict = MIX_BROAD, av
     if kind == "invalid":
         value, why = draw(invalid_value(s.spec, s.value))
         return Mutation("set", s.path, value, why, refused=refuses(s.spec, value) is True)
-    if _table_option(s.spec) is not None and isinstance(s.value, dict):
-        # a present table: change one of its fields instead (the walk lists them too)
+    if (_table_option(s.spec) or _mapping_option(s.spec)) is not None and isinstance(s.value, dict):
+        # a present table (or mapping): change one of its fields instead (the walk lists them too)
         inner = [x for x in places if x.path[:len(s.path)] == s.path and len(x.path) > len(s.path)]
         if inner:
             s = draw(st.sampled_from(inner))

@@ -15,7 +15,8 @@ Modules: :mod:`closed_form` (one function per paper equation), :mod:`fe`, :mod:`
 :mod:`tables` (modes and error tables), :mod:`setup`, :mod:`plant`, :mod:`loop`,
 :mod:`stepping`, :mod:`simulation_result` (the simulation in time; :mod:`dynamics` gathers
 them), :mod:`sweep`, :mod:`servo`, :mod:`profiles`, :mod:`carriage`, :mod:`guide`,
-:mod:`case` (:class:`GantryCase`).
+:mod:`case` (:class:`GantryCase`), :mod:`tolerances` and :mod:`montecarlo` (the tolerance
+Monte Carlo: :class:`MonteCarloStudy`, :func:`run_montecarlo`, :class:`MonteCarloResult`).
 """
 
 from . import closed_form, fe
@@ -35,6 +36,7 @@ from .design import (
     settling_bound,
 )
 from .fe import GantryBeam
+from .montecarlo import MonteCarloResult, MonteCarloStudy, run_montecarlo, summarize, wilson_interval
 from .profiles import Profile, make_profile
 from .servo import PIDGains, ServoDesign, gains_from_bandwidth, tuned_servo
 from .setup import Drive, DynamicsError, DynamicSetup, DynamicsOptions, FrictionStepError, Mismatch, Move
@@ -44,13 +46,15 @@ from .study import METHODS, DesignPoint, DesignStudy, PrintedEq2Method, run_desi
 from .sweep import SettlingCriterion, Sweep, SweepResult, beta_sweep
 from .system import Gantry
 from .tables import ErrorMap, ModeTable, error_map, mode_table
+from .tolerances import PARAMETERS, Normal, Tolerance, Uniform, make_tolerance
 
 __all__ = [
-    "METHODS", "AnalysisOptions", "Bound", "Carriage", "ClosedFormMethod", "Conflict", "DesignMethod",
+    "METHODS", "PARAMETERS", "AnalysisOptions", "Bound", "Carriage", "ClosedFormMethod", "Conflict", "DesignMethod",
     "DesignPoint", "DesignStudy", "DesignWindow", "Drive", "DynamicSetup", "DynamicsError", "DynamicsOptions",
-    "ErrorMap", "ExactRatioMethod", "FEMethod", "FrictionStepError", "Gantry", "GantryBeam", "GantryCase",
-    "Mismatch", "ModeTable", "Move", "PIDGains", "PrintedEq2Method", "Profile", "Remedy", "Requirements",
-    "ServoDesign", "SettlingCriterion", "SimulationResult", "Sweep", "SweepResult", "beta_sweep", "closed_form",
-    "design_window", "error_map", "fe", "gains_from_bandwidth", "make_profile", "mode_table", "run_design",
-    "settling_bound", "simulate", "tuned_servo",
+    "ErrorMap", "ExactRatioMethod", "FEMethod", "FrictionStepError", "Gantry", "GantryBeam", "GantryCase", "Mismatch",
+    "ModeTable", "MonteCarloResult", "MonteCarloStudy", "Move", "Normal", "PIDGains", "PrintedEq2Method", "Profile",
+    "Remedy", "Requirements", "ServoDesign", "SettlingCriterion", "SimulationResult", "Sweep", "SweepResult",
+    "Tolerance", "Uniform", "beta_sweep", "closed_form", "design_window", "error_map", "fe", "gains_from_bandwidth",
+    "make_profile", "make_tolerance", "mode_table", "run_design", "run_montecarlo", "settling_bound", "simulate",
+    "summarize", "tuned_servo", "wilson_interval",
 ]

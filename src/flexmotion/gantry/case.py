@@ -13,6 +13,7 @@ from . import fe
 from .design import Requirements
 from .setup import DynamicSetup
 from .system import Gantry, checked_beta
+from .tolerances import Tolerance
 
 __all__ = ["AnalysisOptions", "GantryCase"]
 
@@ -68,6 +69,9 @@ class GantryCase:
         The validated input as a plain mapping, written into the results' JSON as "input".
     missing_tables : tuple of str
         The simulation tables the file lacks.
+    tolerances : tuple of Tolerance
+        The file's [tolerances] (:mod:`flexmotion.gantry.tolerances`): what a Monte Carlo
+        varies (:meth:`montecarlo_study`).
 
     ``source`` and ``inputs`` describe where the case came from and do not take part in ==.
     """
@@ -83,6 +87,7 @@ class GantryCase:
     source: Path | None = field(default=None, compare=False)
     inputs: dict | None = field(default=None, compare=False, repr=False)
     missing_tables: tuple[str, ...] = ()
+    tolerances: tuple[Tolerance, ...] = ()
 
     # --- helpers ---------------------------------------------------------------------------
 
@@ -190,3 +195,31 @@ class GantryCase:
         from .tables import error_map
         return replace(error_map(self.gantry, self.requirements, beta, positions), source=self._labels()["source"])
 
+
+    def montecarlo_study(self, n_items: int, seed: int = 0, chunk_size: int = 100, tolerances=None):
+        """The tolerance Monte Carlo of this case (not run yet:
+        :func:`flexmotion.gantry.montecarlo.run_montecarlo` runs it in this process).
+
+        Parameters
+        ----------
+        n_items : int
+            Samples, >= 0.
+        seed : int
+            Seed of the samples' random numbers, >= 0.
+        chunk_size : int
+            Samples per chunk.
+        tolerances : sequence of Tolerance, optional
+            Default: the file's [tolerances].
+
+        Returns
+        -------
+        MonteCarloStudy
+        """
+        from .montecarlo import MonteCarloStudy
+        tols = self.tolerances if tolerances is None else tuple(tolerances)
+        if not tols:
+            raise InputError(self._where("tolerances: the Monte Carlo needs a [tolerances] table"))
+        self.require_dynamics("gantry montecarlo")
+        if self.beta is None:
+            raise InputError(self._where("dynamics.beta: required by the Monte Carlo (the nominal beta)"))
+        return MonteCarloStudy(self, tols, n_items, seed, chunk_size)

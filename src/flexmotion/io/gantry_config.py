@@ -11,6 +11,7 @@ given. See examples/gantry_chip_mounter.toml and docs/gantry_dynamics.md.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -25,9 +26,10 @@ from ..gantry.setup import Drive, DynamicSetup, DynamicsOptions, Mismatch, Move,
 from ..gantry.system import STANDARD_GRAVITY, Gantry
 from .errors import InputError
 from .limits import check_grid
-from .schema import MASS_RATIO, NonNegative, Strict, bounded, describe, in_range, quantity, read_toml
+from .schema import MASS_RATIO, Finite, NonNegative, Strict, bounded, describe, in_range, quantity, read_toml
 
-__all__ = ["GantryConfig", "load_gantry", "load_gantry_config", "parse_gantry_config"]
+__all__ = ["GantryConfig", "ToleranceConfig", "flatten_tolerances", "load_gantry", "load_gantry_config",
+           "parse_gantry_config"]
 
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 BetaValue = Annotated[float, Field(ge=0)]  # inf allowed: clamped joints
@@ -359,6 +361,67 @@ class DynamicsConfig(Strict):
                                          lo_open=True)
 
 
+class ToleranceConfig(Strict):
+    """One entry of [tolerances] (flexmotion.gantry.tolerances, docs/gantry_montecarlo.md): a
+    normal (sd in the parameter's unit, or relative_sd times its nominal; mean default the
+    nominal; truncate = [lo, hi]) or a uniform on [low, high]."""
+    distribution: Literal["normal", "uniform"]
+    sd: NonNegative | None = Field(None, description="standard deviation (normal) [unit of the parameter]")
+    relative_sd: NonNegative | None = Field(None, description="standard deviation / |nominal| (normal) [-]")
+    mean: Finite | None = Field(None, description="mean (normal; default the nominal) [unit of the parameter]")
+    truncate: Annotated[list[Annotated[float, Field(allow_inf_nan=True)]], Field(min_length=2, max_length=2)] | None \
+        = Field(None, description="truncation [lo, hi] of a normal (inf allowed) [unit of the parameter]")
+    low: Finite | None = Field(None, description="lower end (uniform) [unit of the parameter]")
+    high: Finite | None = Field(None, description="upper end (uniform) [unit of the parameter]")
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if self.distribution == "normal":
+            for key in ("low", "high"):
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key} is not used by a normal distribution (truncate = [lo, hi] bounds it)")
+            if (self.sd is None) == (self.relative_sd is None):
+                raise ValueError("a normal distribution needs sd or relative_sd (one of them)")
+            if self.truncate is not None and any(math.isnan(v) for v in self.truncate):
+                raise ValueError("truncate: not a number")
+        else:
+            for key in ("sd", "relative_sd", "mean", "truncate"):
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key} is not used by a uniform distribution (low and high give it)")
+            for key in ("low", "high"):
+                if getattr(self, key) is None:
+                    raise ValueError(f"{key} is required for a uniform distribution")
+        return self
+
+
+def flatten_tolerances(table, prefix: str = "") -> dict:
+    """The [tolerances] table with its parameter names as single keys: a quoted key
+    ("beam.EI" = {...}) and a dotted or nested one (beam.EI = {...}, [tolerances.beam]) are
+    the same; an entry is a table with a ``distribution``. InputError naming the key when an
+    entry is not a table, or a parameter appears twice."""
+    out = {}
+    if not isinstance(table, dict):
+        raise InputError(f"tolerances{'.' + prefix if prefix else ''}: must be a table such as "
+                         '{ distribution = "normal", relative_sd = 0.03 }')
+    for key, value in table.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(value, dict) and value and "distribution" not in value:
+            if set(value) & set(ToleranceConfig.model_fields):      # an entry, not a group of them
+                raise InputError(f"tolerances.{name}.distribution: required key is missing "
+                                 '("normal" or "uniform")')
+            inner = flatten_tolerances(value, name)
+        elif isinstance(value, dict):
+            inner = {name: value}
+        else:
+            raise InputError(f"tolerances.{name}: must be a table such as "
+                             '{ distribution = "normal", relative_sd = 0.03 }')
+        for k, v in inner.items():
+            if k in out:
+                raise InputError(f"tolerances.{k}: given twice")
+            out[k] = v
+    return out
+
+
 class GantryConfig(Strict):
     title: str = "gantry"
     # the carriage loads (Eq. 24) divide by the weights: a denormal gravity made them nan
@@ -374,6 +437,7 @@ class GantryConfig(Strict):
     mismatch: MismatchConfig = MismatchConfig()
     move: MoveConfig | None = None
     dynamics: DynamicsConfig = DynamicsConfig()
+    tolerances: dict[str, ToleranceConfig] | None = None
 
     @model_validator(mode="after")
     def _dynamics_tables(self):
@@ -457,9 +521,27 @@ class GantryConfig(Strict):
             setup = None if missing else self.dynamic_setup()
         except ValueError as exc:        # InputError too
             raise InputError(f"{where}{exc}") from None
-        return GantryCase(self.title, g, req, self.analysis_options(), setup, self.dynamics.beta,
+        case = GantryCase(self.title, g, req, self.analysis_options(), setup, self.dynamics.beta,
                           self.dynamics.output_step, self.reference.model_dump() if self.reference else None,
                           None if source is None else Path(source), self.model_dump(), missing)
+        if self.tolerances:
+            try:
+                case = replace(case, tolerances=self.tolerance_objects(case))
+            except ValueError as exc:        # InputError too
+                raise InputError(f"{where}{exc}") from None
+        return case
+
+    def tolerance_objects(self, case: GantryCase) -> tuple:
+        """The [tolerances] as :class:`~flexmotion.gantry.tolerances.Tolerance` objects, in the
+        file's order, checked against the nominal ``case``
+        (:func:`~flexmotion.gantry.tolerances.make_tolerance`)."""
+        from ..gantry.tolerances import make_tolerance
+        if case.dynamics is None:
+            raise InputError(f"{case.missing_tables[0]}: required table is missing (needed by [tolerances]: "
+                             "the Monte Carlo simulates the [move])")
+        if case.beta is None:
+            raise InputError("dynamics.beta: required by [tolerances] (the nominal beta of the Monte Carlo)")
+        return tuple(make_tolerance(name, spec.model_dump(), case) for name, spec in self.tolerances.items())
 
     def _check_grids(self, setup) -> None:
         """Refuse, before anything is allocated, a simulation whose time grid or head grid would
@@ -484,6 +566,11 @@ class GantryConfig(Strict):
 
 def parse_gantry_config(data: dict, source: str = "config") -> GantryConfig:
     """Validate a parsed TOML mapping; raise :class:`InputError` naming the first bad key."""
+    if "tolerances" in data:
+        try:
+            data = {**data, "tolerances": flatten_tolerances(data["tolerances"])}
+        except InputError as exc:
+            raise InputError(f"{source}: {exc}") from None
     try:
         cfg = GantryConfig.model_validate(data)
     except ValidationError as exc:
