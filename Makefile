@@ -20,6 +20,7 @@ demo: $(STAMP)
 	$(BIN)/flexmotion gantry design examples/gantry_chip_mounter.toml --out out/gantry_chip_mounter
 	$(BIN)/flexmotion gantry simulate examples/gantry_chip_mounter.toml --out out/gantry_chip_mounter/simulate
 	$(BIN)/flexmotion gantry sweep examples/gantry_chip_mounter.toml --beta 0.1:10:20 --out out/gantry_chip_mounter/sweep --quiet
+	$(BIN)/flexmotion gantry montecarlo examples/gantry_chip_mounter_tolerances.toml --samples 200 --out out/gantry_chip_mounter/montecarlo --quiet
 	mkdir -p out/arm_paper
 	$(BIN)/flexmotion arm rigid-torques examples/arm_paper.toml --out out/arm_paper/torques.csv
 	$(BIN)/flexmotion arm simulate examples/arm_paper.toml --torques out/arm_paper/torques.csv --out out/arm_paper

@@ -29,6 +29,7 @@ from flexmotion.io.writers import OutputError, OutputFolder
 
 ROOT = Path(__file__).resolve().parents[1]
 GANTRY = ROOT / "examples" / "gantry_chip_mounter.toml"
+TOLERANCES = ROOT / "examples" / "gantry_chip_mounter_tolerances.toml"
 ARM = ROOT / "examples" / "arm_paper.toml"
 TORQUES = "t,tau1,tau2\n0,0,0\n0.1,0,0\n"
 
@@ -36,13 +37,16 @@ TORQUES = "t,tau1,tau2\n0,0,0\n0.1,0,0\n"
 # (test_each_command_reaches_its_trap checks that each command does run one of them)
 COMPUTATIONS = [("flexmotion.gantry.study", "run_design"), ("flexmotion.gantry.stepping", "simulate"),
                 ("flexmotion.gantry.sweep", "beta_sweep"), ("flexmotion.arm.trajectory", "rigid_joint_trajectory"),
-                ("flexmotion.arm.simulation", "simulate"), ("flexmotion.arm.inverse_dynamics", "solve")]
+                ("flexmotion.arm.simulation", "simulate"), ("flexmotion.arm.inverse_dynamics", "solve"),
+                ("flexmotion.studies", "run_study")]
 
 # command -> argv given --out (rigid-torques writes one file, the others a folder)
 COMMANDS = {
     "gantry-design": lambda out, tau: ["gantry", "design", GANTRY, "--out", out, "--quiet"],
     "gantry-simulate": lambda out, tau: ["gantry", "simulate", GANTRY, "--out", out, "--quiet"],
     "gantry-sweep": lambda out, tau: ["gantry", "sweep", GANTRY, "--beta", "0.5:2:3", "--out", out, "--quiet"],
+    "gantry-montecarlo": lambda out, tau: ["gantry", "montecarlo", TOLERANCES, "--samples", "4", "--workers", "0",
+                                           "--out", out, "--quiet"],
     "arm-rigid-torques": lambda out, tau: ["arm", "rigid-torques", ARM, "--out", out],
     "arm-simulate": lambda out, tau: ["arm", "simulate", ARM, "--torques", tau, "--out", out],
     "arm-solve": lambda out, tau: ["arm", "solve", ARM, "--out", out, "--quiet"],

@@ -31,7 +31,7 @@ def command_summaries(argv, capsys) -> dict[str, str]:
 
 @pytest.mark.parametrize("group, commands", [
     pytest.param([], {"gantry", "arm"}, id="flexmotion"),
-    pytest.param(["gantry"], {"design", "modes", "error", "simulate", "sweep"}, id="gantry"),
+    pytest.param(["gantry"], {"design", "modes", "error", "simulate", "sweep", "montecarlo"}, id="gantry"),
     pytest.param(["arm"], {"rigid-torques", "simulate", "solve"}, id="arm"),
 ])
 def test_every_command_summary_is_a_whole_sentence(capsys, group, commands):

@@ -47,6 +47,10 @@ def _aborted(run: RunRecord) -> str:
         return "flexmotion: aborted"
     if run.written:
         return f"flexmotion: aborted after writing {dest}"
+    parts = sorted((dest / "parts").glob("*.parquet")) if dest.is_dir() else []
+    if parts:       # a study: its finished parts are kept, and --resume completes it
+        return (f"flexmotion: aborted: {len(parts)} finished parts kept in {dest / 'parts'}; "
+                "run the same command with --resume to complete the study")
     if dest.is_file() or (dest.is_dir() and any(dest.iterdir())):
         before = (previous_run(dest) or {}).get("started") if dest.is_dir() else None
         since = f" (run.json: started {before})" if isinstance(before, str) else ""

@@ -145,3 +145,62 @@ def gantry_sweep(file, beta_range, out_dir, quiet):
     written = sweep.save(out, run=current_run())
     click.echo(sweep_text(sweep))
     click.echo(wrote_line(out, written, f" ({len(betas)} moves in {sweep.wall_time_s:.2f} s)"))
+
+
+@gantry.command("montecarlo", short_help="Tolerance Monte Carlo: the yield of built gantries.")
+@click.argument("file")
+@click.option("--samples", type=int, required=True, help="number of sampled gantries")
+@click.option("--out", "out_dir", required=True,
+              help="folder for montecarlo.parquet, summary.json, report.md and figures (parts/ while it runs)")
+@click.option("--seed", type=int, default=0, show_default=True, help="seed of the samples' random numbers")
+@click.option("--workers", type=int, default=None,
+              help="local Dask workers (default: one per core; 0: in this process, serially)")
+@click.option("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+@click.option("--chunk-size", "chunk_size", type=int, default=100, show_default=True,
+              help="samples per chunk (one part file each)")
+@click.option("--resume", is_flag=True, help="complete an interrupted study from its finished parts")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def montecarlo(file, samples, out_dir, seed, workers, scheduler, chunk_size, resume, quiet):
+    """Tolerance Monte Carlo over the file's [tolerances]: each sample's closed-form design
+    quantities and simulated [move], the yield of each requirement with its 95 % interval and the
+    tolerances ranked by their influence."""
+    from ..gantry.montecarlo import MonteCarloResult
+    from ..studies import run_study
+
+    out = destination(out_dir)
+    check_count(samples, "--samples", 1, 10**9)
+    check_count(chunk_size, "--chunk-size", 1, 10**6)
+    if seed < 0:
+        raise InputError(f"--seed: must be >= 0 (got {seed})")
+    if workers is not None and workers < 0:
+        raise InputError(f"--workers: must be >= 0 (got {workers})")
+    case = _load(file)
+    study = case.montecarlo_study(samples, seed=seed, chunk_size=chunk_size)
+    with _sample_bar(samples, quiet) as progress:
+        done = run_study(study, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
+    result = MonteCarloResult.from_table(done.table(), study)
+    written = result.save(out, run=current_run())
+    from ..io.montecarlo_report import yield_lines
+    click.echo("\n".join(yield_lines(result.summary())))
+    where = "in this process" if done.workers == 0 else f"on {done.workers} workers"
+    click.echo(wrote_line(out, [done.table_path, *written],
+                          f" ({samples} samples {where} in {done.wall_time_s:.1f} s"
+                          + (f", {done.skipped} parts resumed" if done.skipped else "") + ")"))
+
+
+@contextlib.contextmanager
+def _sample_bar(total: int, quiet: bool):
+    """A progress callback for run_study: a bar over the finished samples with the time left,
+    and the Dask dashboard's address once (None when quiet)."""
+    if quiet:
+        yield None
+        return
+    shown = {"done": 0, "dashboard": False}
+    with click.progressbar(length=total, label="samples", file=sys.stderr, show_eta=True) as bar:
+        def progress(done, total_items, elapsed_s, eta_s, dashboard):
+            if dashboard and not shown["dashboard"]:
+                click.echo(f"Dask dashboard: {dashboard}", err=True)
+                shown["dashboard"] = True
+            bar.update(done - shown["done"])
+            shown["done"] = done
+        yield progress
