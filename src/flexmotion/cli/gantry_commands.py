@@ -118,21 +118,65 @@ def gantry_simulate(file, out_dir, beta, quiet):
     click.echo(wrote_line(out, written))
 
 
-@gantry.command("sweep", short_help="The simulated move over a range of beta.")
-@click.argument("file")
-@click.option("--beta", "beta_range", required=True, help="LO:HI:N: N values of beta (geometric if LO > 0)")
-@click.option("--out", "out_dir", required=True, help="folder for sweep.csv, sweep.json and sweep.png")
-@click.option("--quiet", is_flag=True, help="no progress bar")
-def gantry_sweep(file, beta_range, out_dir, quiet):
-    """The simulated move over a range of beta: settling time, peak head error, joint moment, force difference."""
-    from ..gantry.sweep import parse_beta_range
-    from ..io.gantry_dynamics_output import sweep_text
+def _engine_options(chunk_what: str):
+    """The study engine's options, shared by ``gantry montecarlo`` and ``gantry sweep``:
+    --workers, --scheduler, --chunk-size and --resume."""
+    def decorate(fn):
+        for opt in reversed((
+                click.option("--workers", type=int, default=None,
+                             help="local Dask workers (default: one per core; 0: in this process, serially)"),
+                click.option("--scheduler", default=None,
+                             help="address of an existing Dask scheduler, e.g. tcp://host:8786"),
+                click.option("--chunk-size", "chunk_size", type=int, default=100, show_default=True,
+                             help=f"{chunk_what} per chunk (one part file each)"),
+                click.option("--resume", is_flag=True, help="complete an interrupted study from its finished parts"))):
+            fn = opt(fn)
+        return fn
+    return decorate
 
+
+def _check_engine_options(workers, chunk_size) -> None:
+    check_count(chunk_size, "--chunk-size", 1, 10**6)
+    if workers is not None and workers < 0:
+        raise InputError(f"--workers: must be >= 0 (got {workers})")
+
+
+@gantry.command("sweep", short_help="The simulated move over a range of beta, or a grid of parameters.")
+@click.argument("file")
+@click.option("--beta", "beta_range", default=None, help="LO:HI:N: N values of beta (geometric if LO > 0)")
+@click.option("--axis", "axes", multiple=True, metavar="NAME=LO:HI:N",
+              help="a grid axis (repeatable; the last varies fastest): a [tolerances] parameter (beta, head.position, "
+                   "beam.EI, ...), move.max_acceleration or requirements.bandwidth_hz; N values, linear "
+                   "(geometric for beta with LO > 0); runs on the study engine and writes sweep.parquet")
+@click.option("--out", "out_dir", required=True,
+              help="folder for sweep.csv (or sweep.parquet), sweep.json and sweep.png")
+@_engine_options("grid points")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def gantry_sweep(file, beta_range, axes, out_dir, workers, scheduler, chunk_size, resume, quiet):
+    """The simulated move over a range of beta: settling time, peak head error, joint moment, force difference.
+
+    With --axis (or --workers, --scheduler, --chunk-size, --resume) the sweep runs on the study
+    engine over the grid of every axis (--beta first when given) and writes sweep.parquet, one
+    row per grid point with the axes as columns."""
+    from ..gantry.sweep import parse_beta_range
+
+    ctx = click.get_current_context()
+    engine_given = any(ctx.get_parameter_source(k) != click.core.ParameterSource.DEFAULT
+                       for k in ("workers", "scheduler", "chunk_size", "resume"))
+    if beta_range is None and not axes:
+        param = next(p for p in ctx.command.params if p.name == "beta_range")
+        raise click.MissingParameter(ctx=ctx, param=param, message="give --beta LO:HI:N or --axis NAME=LO:HI:N")
     out = destination(out_dir)
-    try:
-        betas = parse_beta_range(beta_range)
-    except ValueError as exc:
-        raise InputError(f"--beta: {exc}") from None
+    betas = None
+    if beta_range is not None:
+        try:
+            betas = parse_beta_range(beta_range)
+        except ValueError as exc:
+            raise InputError(f"--beta: {exc}") from None
+    if axes or engine_given:
+        _grid_sweep(file, out, betas, axes, workers, scheduler, chunk_size, resume, quiet)
+        return
+    from ..io.gantry_dynamics_output import sweep_text
     case = _load(file)
     case.require_dynamics("gantry sweep")
     with _dynamics_errors(file):
@@ -147,18 +191,46 @@ def gantry_sweep(file, beta_range, out_dir, quiet):
     click.echo(wrote_line(out, written, f" ({len(betas)} moves in {sweep.wall_time_s:.2f} s)"))
 
 
+def _grid_sweep(file, out, betas, axes, workers, scheduler, chunk_size, resume, quiet):
+    """``gantry sweep`` on the study engine (:class:`~flexmotion.gantry.grid_sweep.GridSweepStudy`)."""
+    from ..gantry.grid_sweep import GridSweepStudy, grid_axes, parse_axis
+    from ..gantry.stepping import check_friction_step
+    from ..io.gantry_dynamics_output import grid_sweep_data, grid_sweep_text, write_grid_sweep_outputs
+    from ..studies import run_study
+
+    _check_engine_options(workers, chunk_size)
+    parsed = [parse_axis(a) for a in axes]
+    if betas is not None:
+        parsed.insert(0, ("beta", betas))
+    names = [n for n, _ in parsed]
+    if names.count("beta") > 1 and betas is not None:
+        raise InputError("--axis beta: given twice (once as --beta)")
+    case = _load(file)
+    setup = case.require_dynamics("gantry sweep")
+    with _dynamics_errors(file):
+        check_friction_step(setup)
+    study = GridSweepStudy(case, grid_axes(case, parsed), chunk_size=chunk_size)
+    with _sample_bar(study.n_items, quiet) as progress:
+        done = run_study(study, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
+    table = done.table()
+    limit = case.requirements.settling_time_limit
+    written = write_grid_sweep_outputs(table, study, out, run=current_run(), title=case.title,
+                                       inputs=dict(case.inputs or {}), settling_limit=limit,
+                                       wall_time_s=done.wall_time_s)
+    click.echo(grid_sweep_text(grid_sweep_data(table, study, case.title, None, limit, done.wall_time_s)))
+    where = "in this process" if done.workers == 0 else f"on {done.workers} workers"
+    click.echo(wrote_line(out, [done.table_path, *written],
+                          f" ({study.n_items} moves {where} in {done.wall_time_s:.1f} s"
+                          + (f", {done.skipped} parts resumed" if done.skipped else "") + ")"))
+
+
 @gantry.command("montecarlo", short_help="Tolerance Monte Carlo: the yield of built gantries.")
 @click.argument("file")
 @click.option("--samples", type=int, required=True, help="number of sampled gantries")
 @click.option("--out", "out_dir", required=True,
               help="folder for montecarlo.parquet, summary.json, report.md and figures (parts/ while it runs)")
 @click.option("--seed", type=int, default=0, show_default=True, help="seed of the samples' random numbers")
-@click.option("--workers", type=int, default=None,
-              help="local Dask workers (default: one per core; 0: in this process, serially)")
-@click.option("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786")
-@click.option("--chunk-size", "chunk_size", type=int, default=100, show_default=True,
-              help="samples per chunk (one part file each)")
-@click.option("--resume", is_flag=True, help="complete an interrupted study from its finished parts")
+@_engine_options("samples")
 @click.option("--quiet", is_flag=True, help="no progress bar")
 def montecarlo(file, samples, out_dir, seed, workers, scheduler, chunk_size, resume, quiet):
     """Tolerance Monte Carlo over the file's [tolerances]: each sample's closed-form design
@@ -169,11 +241,9 @@ def montecarlo(file, samples, out_dir, seed, workers, scheduler, chunk_size, res
 
     out = destination(out_dir)
     check_count(samples, "--samples", 1, 10**9)
-    check_count(chunk_size, "--chunk-size", 1, 10**6)
+    _check_engine_options(workers, chunk_size)
     if seed < 0:
         raise InputError(f"--seed: must be >= 0 (got {seed})")
-    if workers is not None and workers < 0:
-        raise InputError(f"--workers: must be >= 0 (got {workers})")
     case = _load(file)
     study = case.montecarlo_study(samples, seed=seed, chunk_size=chunk_size)
     with _sample_bar(samples, quiet) as progress:

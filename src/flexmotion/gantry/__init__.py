@@ -16,7 +16,8 @@ Modules: :mod:`closed_form` (one function per paper equation), :mod:`fe`, :mod:`
 :mod:`stepping`, :mod:`simulation_result` (the simulation in time; :mod:`dynamics` gathers
 them), :mod:`sweep`, :mod:`servo`, :mod:`profiles`, :mod:`carriage`, :mod:`guide`,
 :mod:`case` (:class:`GantryCase`), :mod:`tolerances` and :mod:`montecarlo` (the tolerance
-Monte Carlo: :class:`MonteCarloStudy`, :func:`run_montecarlo`, :class:`MonteCarloResult`).
+Monte Carlo: :class:`MonteCarloStudy`, :func:`run_montecarlo`, :class:`MonteCarloResult`),
+:mod:`grid_sweep` (multi-parameter sweeps on the study engine: :class:`GridSweepStudy`).
 """
 
 from . import closed_form, fe
@@ -36,6 +37,7 @@ from .design import (
     settling_bound,
 )
 from .fe import GantryBeam
+from .grid_sweep import GridSweepStudy
 from .montecarlo import MonteCarloResult, MonteCarloStudy, run_montecarlo, summarize, wilson_interval
 from .profiles import Profile, make_profile
 from .servo import PIDGains, ServoDesign, gains_from_bandwidth, tuned_servo
@@ -51,10 +53,10 @@ from .tolerances import PARAMETERS, Normal, Tolerance, Uniform, make_tolerance
 __all__ = [
     "METHODS", "PARAMETERS", "AnalysisOptions", "Bound", "Carriage", "ClosedFormMethod", "Conflict", "DesignMethod",
     "DesignPoint", "DesignStudy", "DesignWindow", "Drive", "DynamicSetup", "DynamicsError", "DynamicsOptions",
-    "ErrorMap", "ExactRatioMethod", "FEMethod", "FrictionStepError", "Gantry", "GantryBeam", "GantryCase", "Mismatch",
-    "ModeTable", "MonteCarloResult", "MonteCarloStudy", "Move", "Normal", "PIDGains", "PrintedEq2Method", "Profile",
-    "Remedy", "Requirements", "ServoDesign", "SettlingCriterion", "SimulationResult", "Sweep", "SweepResult",
-    "Tolerance", "Uniform", "beta_sweep", "closed_form", "design_window", "error_map", "fe", "gains_from_bandwidth",
-    "make_profile", "make_tolerance", "mode_table", "run_design", "run_montecarlo", "settling_bound", "simulate",
-    "summarize", "tuned_servo", "wilson_interval",
+    "ErrorMap", "ExactRatioMethod", "FEMethod", "FrictionStepError", "Gantry", "GantryBeam", "GantryCase",
+    "GridSweepStudy", "Mismatch", "ModeTable", "MonteCarloResult", "MonteCarloStudy", "Move", "Normal", "PIDGains",
+    "PrintedEq2Method", "Profile", "Remedy", "Requirements", "ServoDesign", "SettlingCriterion", "SimulationResult",
+    "Sweep", "SweepResult", "Tolerance", "Uniform", "beta_sweep", "closed_form", "design_window", "error_map", "fe",
+    "gains_from_bandwidth", "make_profile", "make_tolerance", "mode_table", "run_design", "run_montecarlo",
+    "settling_bound", "simulate", "summarize", "tuned_servo", "wilson_interval"
 ]

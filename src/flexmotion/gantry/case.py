@@ -5,7 +5,7 @@ user makes on it (design, simulate, sweep, the modes and error tables). Made by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from ..errors import InputError
@@ -18,6 +18,9 @@ from .tolerances import Tolerance
 __all__ = ["AnalysisOptions", "GantryCase"]
 
 DYNAMICS_TABLES = ("drive", "servo", "move")
+# the fields that label a case or choose its outputs, and do not change what is computed (the
+# tolerances are a study's own input, fingerprinted by it)
+RESULT_FREE_FIELDS = ("title", "source", "inputs", "reference", "output_step", "missing_tables", "tolerances")
 
 
 @dataclass(frozen=True)
@@ -100,6 +103,12 @@ class GantryCase:
             table = (self.missing_tables or DYNAMICS_TABLES)[0]
             raise InputError(self._where(f"{table}: required table is missing (needed by {purpose})"))
         return self.dynamics
+
+    def result_inputs(self) -> dict:
+        """The case's numbers that change a computation's results, exactly (studies.fingerprint
+        .canonical): every field but the labels and output options (RESULT_FREE_FIELDS)."""
+        from ..studies.fingerprint import canonical
+        return {f.name: canonical(getattr(self, f.name)) for f in fields(self) if f.name not in RESULT_FREE_FIELDS}
 
     def _labels(self) -> dict:
         return {"title": self.title, "inputs": dict(self.inputs or {}),

@@ -25,13 +25,9 @@ the method and its limits.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
 import math
 import warnings
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +35,7 @@ from .. import __version__
 from ..beam import BeamModel
 from ..beam.dynamic_stiffness import exact_frequencies
 from ..errors import FlexmotionError
+from ..studies.fingerprint import fingerprint_of
 from . import closed_form as cf
 from .case import GantryCase
 from .design import ClosedFormMethod, Requirements
@@ -50,7 +47,7 @@ from .tolerances import Tolerance, apply_values, effective_beta
 __all__ = ["CLOSED_FORM_OUTPUTS", "SIMULATION_OUTPUTS", "MonteCarloResult", "MonteCarloStudy", "Requirement",
            "closed_form_outputs", "fundamental_hz", "margins", "requirements_of", "run_montecarlo",
            "sample_uniforms", "self_locking", "simulation_outputs", "spearman_table", "summarize",
-           "wilson_interval"]
+           "wilson_interval", "point_outputs", "verdicts", "rows_frame"]
 
 # the outputs of a sample, column -> meaning (units in the names)
 CLOSED_FORM_OUTPUTS = {
@@ -298,34 +295,91 @@ def sample_uniforms(seed: int, i: int, n: int) -> np.ndarray:
     return (rng.integers(0, 2**53, size=n, dtype=np.int64) + 0.5) / 2.0**53
 
 
+def point_outputs(case: GantryCase, beta: float, requirements, closed_forms: bool = True) -> tuple[dict, str]:
+    """One gantry's outputs and verdicts: the closed forms (unless ``closed_forms`` is False)
+    and the simulated move at β, and a pass column per requirement with ``meets_all``. A
+    computation that fails leaves its outputs out (the caller's NaN stay) and fails the
+    requirements it could not show; its error is the returned failure text (one line, empty
+    when everything ran).
+
+    Parameters
+    ----------
+    case : GantryCase
+        The gantry (with its dynamics setup) to evaluate.
+    beta : float
+        The stiffness ratio it runs at [-] (``effective_beta`` of a sampled case).
+    requirements : sequence of Requirement or None
+        The verdicts to give (:func:`requirements_of`); None: none.
+    closed_forms : bool
+        Whether to compute the closed-form design quantities.
+
+    Returns
+    -------
+    outputs : dict
+        Column → value.
+    failure : str
+        What failed, on one line ("" when nothing did).
+    """
+    row, failures, locked_cf, locked_sim = {}, [], None, None
+    if closed_forms:
+        try:
+            with np.errstate(all="ignore"):
+                out = closed_form_outputs(case.gantry, beta, case.requirements)
+            locked_cf = out.pop("self_locking")
+            row.update(out)
+        except (FlexmotionError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            failures.append(f"closed forms: {type(exc).__name__}: {exc}")
+    try:
+        out = simulation_outputs(case.dynamics, beta)
+        locked_sim = out.pop("self_locking")
+        row.update(out)
+    except (FlexmotionError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        failures.append(f"simulation: {type(exc).__name__}: {exc}")
+    if requirements is not None:
+        row.update(verdicts(row, requirements, locked_cf, locked_sim))
+    return row, " ".join("; ".join(failures).split())
+
+
+def verdicts(row: dict, requirements, locked_cf, locked_sim) -> dict:
+    """A pass column per requirement and ``meets_all``: an output missing from ``row`` or not
+    finite fails its requirement; self-locking passes only when both the closed forms and the
+    simulation showed none (``locked_cf`` and ``locked_sim`` False, not None)."""
+    out = {}
+    for r in requirements:
+        if r.output is None:
+            ok = locked_cf is False and locked_sim is False
+        else:
+            v = row.get(r.output, math.nan)
+            ok = bool(np.isfinite(v) and (v >= r.limit if r.sense == ">=" else v <= r.limit))
+        out[r.column] = bool(ok)
+    out["meets_all"] = all(out.values())
+    return out
+
+
+def rows_frame(rows: list[dict], columns: list[str]):
+    """Rows (dicts) as a :class:`pandas.DataFrame` of ``columns`` with fixed dtypes, the same
+    for every chunk and an empty one: ``sample`` int64, ``failure`` str, the pass columns
+    (``meets_*``, ``no_*``) bool, the rest float64; so that a study's parts concatenate into
+    one table whatever their contents."""
+    import pandas as pd
+    data = {}
+    for c in columns:
+        vals = [r[c] for r in rows]
+        if c == "sample":
+            data[c] = np.array(vals, dtype=np.int64)
+        elif c == "failure":
+            data[c] = pd.Series(vals, dtype="str")
+        elif c.startswith(("meets_", "no_")):
+            data[c] = np.array(vals, dtype=bool)
+        else:
+            data[c] = np.array(vals, dtype=np.float64)
+    return pd.DataFrame(data, columns=columns)
+
+
 # --- the study ---------------------------------------------------------------------------------
 
-def _canonical(obj):
-    """A JSON-able form of domain objects that holds every number exactly (float.hex)."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        out = {"__type__": type(obj).__name__}
-        for f in dataclasses.fields(obj):
-            if f.repr and not f.name.startswith("_"):
-                out[f.name] = _canonical(getattr(obj, f.name))
-        return out
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj).hex()
-    if isinstance(obj, np.ndarray):
-        return [_canonical(v) for v in obj.tolist()]
-    if isinstance(obj, (list, tuple)):
-        return [_canonical(v) for v in obj]
-    if isinstance(obj, dict):
-        return {str(k): _canonical(v) for k, v in sorted(obj.items())}
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"cannot fingerprint a {type(obj).__name__}")
 
 
-_RESULT_FREE = ("title", "source", "inputs", "reference", "output_step", "missing_tables", "tolerances")
 
 
 @dataclass(frozen=True)
@@ -405,11 +459,9 @@ class MonteCarloStudy:
         -------
         str
         """
-        case = {f.name: _canonical(getattr(self.case, f.name)) for f in dataclasses.fields(self.case)
-                if f.name not in _RESULT_FREE}
-        data = {"case": case, "tolerances": _canonical(list(self.tolerances)), "n_items": int(self.n_items),
+        data = {"case": self.case.result_inputs(), "tolerances": list(self.tolerances), "n_items": int(self.n_items),
                 "seed": int(self.seed), "chunk_size": int(self.chunk_size), "flexmotion_version": __version__}
-        return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+        return fingerprint_of(data)
 
     # --- one sample --------------------------------------------------------------------------
 
@@ -464,35 +516,10 @@ class MonteCarloStudy:
         case = apply_values(self.case, self.tolerances, values)
         beta = effective_beta(case, self.case.gantry.EI)
         row["beta_effective"] = beta
-        failure, locked_cf, locked_sim = "", None, None
-        try:
-            with np.errstate(all="ignore"):
-                out = closed_form_outputs(case.gantry, beta, case.requirements)
-            locked_cf = out.pop("self_locking")
-            row.update(out)
-        except (FlexmotionError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            failure = f"closed forms: {type(exc).__name__}: {exc}"
-        try:
-            out = simulation_outputs(case.dynamics, beta)
-            locked_sim = out.pop("self_locking")
-            row.update(out)
-        except (FlexmotionError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            failure = "; ".join(filter(None, [failure, f"simulation: {type(exc).__name__}: {exc}"]))
-        row.update(self._verdicts(row, locked_cf, locked_sim))
-        row["failure"] = " ".join(failure.split())      # one line
+        outputs, failure = point_outputs(case, beta, self.requirements)
+        row.update(outputs)
+        row["failure"] = failure
         return row
-
-    def _verdicts(self, row: dict, locked_cf, locked_sim) -> dict:
-        out = {}
-        for r in self.requirements:
-            if r.output is None:
-                ok = locked_cf is False and locked_sim is False
-            else:
-                v = row[r.output]
-                ok = bool(np.isfinite(v) and (v >= r.limit if r.sense == ">=" else v <= r.limit))
-            out[r.column] = bool(ok)
-        out["meets_all"] = all(out.values())
-        return out
 
     def run_chunk(self, start: int, stop: int):
         """The rows of samples start … stop − 1 as a :class:`pandas.DataFrame` (the columns of
@@ -507,23 +534,9 @@ class MonteCarloStudy:
         -------
         pandas.DataFrame
         """
-        import pandas as pd
         if not (0 <= start <= stop):
             raise ValueError(f"need 0 <= start <= stop (got {start}, {stop})")
-        rows = [self.evaluate(i) for i in range(start, stop)]
-        cols = self.columns
-        data = {}
-        for c in cols:
-            vals = [r[c] for r in rows]
-            if c == "sample":
-                data[c] = np.array(vals, dtype=np.int64)
-            elif c == "failure":
-                data[c] = pd.Series(vals, dtype="str")
-            elif c.startswith(("meets_", "no_")):
-                data[c] = np.array(vals, dtype=bool)
-            else:
-                data[c] = np.array(vals, dtype=np.float64)
-        return pd.DataFrame(data, columns=cols)
+        return rows_frame([self.evaluate(i) for i in range(start, stop)], self.columns)
 
 
 def run_montecarlo(study: MonteCarloStudy, progress=None) -> MonteCarloResult:

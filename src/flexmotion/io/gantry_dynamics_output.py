@@ -6,16 +6,23 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from .. import __version__
 from ..plots.gantry_dynamics import SIMULATION_FIGURES, SWEEP_FIGURES
 from .provenance import RUN_FILE
 from .writers import OutputFolder, dumps, write_csv
 
-__all__ = ["SIMULATE_FILES", "SWEEP_FILES", "TIMESERIES_COLUMNS", "simulation_summary", "simulation_text",
+__all__ = ["GRID_SWEEP_FILES", "GRID_TABLE_FILE", "SIMULATE_FILES", "SWEEP_FILES", "grid_sweep_data",
+           "grid_sweep_text", "write_grid_sweep_outputs", "TIMESERIES_COLUMNS", "simulation_summary", "simulation_text",
            "sweep_data", "sweep_text", "write_simulation_outputs", "write_sweep_outputs"]
 
 SIMULATE_FILES = ("timeseries.csv", "summary.json", RUN_FILE) + tuple(f"{n}.png" for n in SIMULATION_FIGURES)
-SWEEP_FILES = ("sweep.csv", "sweep.json", RUN_FILE) + tuple(f"{n}.png" for n in SWEEP_FIGURES)
+# the --beta sweep's files (a grid sweep's table, sweep.parquet, is removed by it: no stale table)
+SWEEP_FILES = ("sweep.csv", "sweep.json", RUN_FILE, "sweep.parquet") + tuple(f"{n}.png" for n in SWEEP_FIGURES)
+GRID_TABLE_FILE = "sweep.parquet"    # the study engine's {name}.parquet of GridSweepStudy
+# a grid sweep's files besides its table (a --beta sweep's sweep.csv is removed: no stale rows)
+GRID_SWEEP_FILES = ("sweep.json", "sweep.csv", RUN_FILE, "sweep.png")
 
 # the column meanings and units, written into summary.json beside the CSV
 TIMESERIES_COLUMNS = {
@@ -98,6 +105,90 @@ def write_sweep_outputs(sweep, out_dir: Path, run=None) -> list[Path]:
         del fig
     files = ["sweep.csv", "sweep.json"] + ([RUN_FILE] if run is not None else []) + [f"{n}.png" for n in SWEEP_FIGURES]
     return [out_dir / f for f in files]
+
+
+def grid_sweep_data(table, study, title: str = "", inputs: dict | None = None,
+                    settling_limit: float | None = None, wall_time_s: float | None = None) -> dict:
+    """sweep.json of a grid sweep: the axes (name, column, unit, values), the counts, the best
+    point of each output, the failures, the column meanings and the input.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per grid point (:class:`~flexmotion.gantry.grid_sweep.GridSweepStudy`).
+    study : GridSweepStudy
+    title : str
+    inputs : dict, optional
+        The validated input file.
+    settling_limit : float, optional
+        Settling-time requirement [s].
+    wall_time_s : float, optional
+        Of the run [s].
+
+    Returns
+    -------
+    dict
+    """
+    from ..gantry.grid_sweep import best_points
+    from ..gantry.montecarlo import CLOSED_FORM_OUTPUTS, SIMULATION_OUTPUTS
+    fail = table["failure"].astype(str)
+    failed = fail != ""
+    counts = fail[failed].str.slice(0, 160).value_counts()
+    settled = np.isfinite(table["settling_time_s"].to_numpy(float))
+    meaning = {**CLOSED_FORM_OUTPUTS, **SIMULATION_OUTPUTS}
+    out = {"flexmotion_version": __version__, "title": title, "fingerprint": study.fingerprint(),
+           "axes": [{"name": p.name, "column": p.column, "unit": p.unit, "description": p.description,
+                     "values": list(v)} for p, (_, v) in zip(study.parameters, study.axes, strict=True)],
+           "order": "C (the last axis varies fastest); row i is sample i",
+           "shape": list(study.shape), "n_points": int(len(table)), "n_failed": int(failed.sum()),
+           "n_not_settled": int((~settled & ~failed).sum()),
+           "failures": {str(k): int(v) for k, v in counts.head(10).items()},
+           "best": best_points(table, study),
+           "columns": {c: meaning.get(c, "") for c in study.output_columns},
+           "closed_forms": study.closed_forms, "settling_band_m": study.case.dynamics.settling_band,
+           "settling_time_limit_s": settling_limit, "wall_time_s": wall_time_s, "input": dict(inputs or {})}
+    if study.closed_forms:
+        out["meets_all"] = int(table["meets_all"].sum())
+    return out
+
+
+def write_grid_sweep_outputs(table, study, out_dir: Path, run=None, title: str = "", inputs: dict | None = None,
+                             settling_limit: float | None = None, wall_time_s: float | None = None) -> list[Path]:
+    """sweep.json, sweep.png and (with ``run``) run.json of a grid sweep, all or none, beside the
+    engine's sweep.parquet (and sweep.parquet too when ``out_dir`` does not hold it); returns
+    the files written. The arguments as :func:`grid_sweep_data`'s."""
+    from ..plots.gantry_dynamics import grid_sweep_figure
+    out_dir = Path(out_dir)
+    data = grid_sweep_data(table, study, title, inputs, settling_limit, wall_time_s)
+    write_table = not (out_dir / GRID_TABLE_FILE).exists()
+    with OutputFolder(out_dir, managed=GRID_SWEEP_FILES, run=run) as tmp:
+        if write_table:
+            table.to_parquet(tmp / GRID_TABLE_FILE, index=False)
+        (tmp / "sweep.json").write_text(dumps(data) + "\n")
+        fig = grid_sweep_figure(table, study, title, settling_limit)
+        fig.savefig(tmp / "sweep.png", dpi=110)
+        del fig
+    files = ["sweep.json"] + ([RUN_FILE] if run is not None else []) + ["sweep.png"] \
+        + ([GRID_TABLE_FILE] if write_table else [])
+    return [out_dir / f for f in files]
+
+
+def grid_sweep_text(data: dict) -> str:
+    """A few lines for the terminal from :func:`grid_sweep_data`."""
+    axes = " x ".join(f"{a['name']} ({len(a['values'])})" for a in data["axes"])
+    lines = [f"grid sweep over {axes}: {data['n_points']} points, {data['n_failed']} failed, "
+             f"{data['n_not_settled']} not settled"]
+    units = {"peak_head_error_m": (1e6, "um"), "settling_time_s": (1e3, "ms"), "peak_sync_error_m": (1e6, "um"),
+             "head_error_cf_m": (1e6, "um")}
+    for col, best in data["best"].items():
+        if best is None:
+            continue
+        scale, unit = units.get(col, (1.0, col.rsplit("_", 1)[-1]))
+        at = ", ".join(f"{a['column']} = {best[a['column']]:.4g}" for a in data["axes"])
+        lines.append(f"  best {col}: {best['value'] * scale:.4g} {unit} at {at}")
+    for msg, n in data["failures"].items():
+        lines.append(f"  failed ({n}x): {msg}")
+    return "\n".join(lines)
 
 
 def simulation_text(res) -> str:

@@ -13,8 +13,9 @@ from ..gantry.response import spectrum_peaks
 from ..gantry.simulation_result import SimulationResult
 from ..gantry.sweep import SweepResult
 
-__all__ = ["SIMULATION_FIGURES", "SWEEP_FIGURES", "settling_figure", "simulation_figure_builders",
-           "simulation_figures", "sweep_figure", "time_histories_figure"]
+__all__ = ["GRID_SWEEP_PANELS", "MAX_LINES", "SIMULATION_FIGURES", "SWEEP_FIGURES", "grid_sweep_figure",
+           "settling_figure", "simulation_figure_builders", "simulation_figures", "sweep_figure",
+           "time_histories_figure"]
 
 UM, MS = 1e6, 1e3
 
@@ -174,3 +175,83 @@ def simulation_figure_builders(res: SimulationResult, title: str = "") -> dict:
 def simulation_figures(res: SimulationResult, title: str = "") -> dict[str, Figure]:
     """Every figure of a simulated move, drawn: name -> Figure."""
     return {name: build() for name, build in simulation_figure_builders(res, title).items()}
+
+
+# the panels of a grid sweep's figure: column, axis label, scale to the axis's unit
+GRID_SWEEP_PANELS = (("peak_head_error_m", "peak |e_F| [µm]", UM),
+                     ("settling_time_s", "settling time [ms]", MS),
+                     ("peak_joint_moment_Nm", "peak joint moment [N·m]", 1.0),
+                     ("peak_driving_force_difference_N", "peak force difference [N]", 1.0))
+MAX_LINES = 8   # lines per panel of a grid sweep at most (values of the second axis)
+
+
+def _axis_label(name: str, column: str) -> str:
+    return r"joint stiffness ratio $\beta = kl/6EI$" if name == "beta" else f"{name} ({column})"
+
+
+def grid_sweep_figure(table, study, title: str = "", settling_limit: float | None = None) -> Figure:
+    """The simulated move over a grid sweep (:class:`~flexmotion.gantry.grid_sweep.GridSweepStudy`):
+    one panel per output (peak head error, settling time, peak joint moment, peak driving-force
+    difference) against the first axis; with two or more axes one line per value of the second
+    (at most :data:`MAX_LINES`, evenly picked), further axes held at their first value (said in
+    the title). Points that failed (unstable loop, ...) are marked on the first axis.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The sweep's table (one row per point, C order).
+    study : GridSweepStudy
+    title : str
+    settling_limit : float, optional
+        Settling-time requirement [s], drawn on its panel.
+
+    Returns
+    -------
+    Figure
+    """
+    names = [n for n, _ in study.axes]
+    cols = study.input_columns
+    shape = study.shape
+    x = np.asarray(study.axes[0][1], float)
+    fig = Figure(figsize=(8.0, 10.0), layout="constrained")
+    ax = fig.subplots(len(GRID_SWEEP_PANELS), 1, sharex=True)
+    failed = table["failure"].astype(str).to_numpy() != ""
+
+    def grid(col):
+        return table[col].to_numpy(float).reshape(shape)
+
+    index_rest = (0,) * max(0, len(shape) - 2)
+    if len(shape) == 1:
+        lines = [(None, slice(None))]
+    else:
+        n2 = shape[1]
+        pick = sorted(set(np.linspace(0, n2 - 1, min(n2, MAX_LINES)).round().astype(int).tolist()))
+        lines = [(j, (slice(None), j) + index_rest) for j in pick]
+    fail_grid = failed.reshape(shape)
+    for a, (col, label, scale) in zip(ax, GRID_SWEEP_PANELS, strict=True):
+        values = grid(col) * scale
+        for k, (j, sel) in enumerate(lines):
+            lab = None if j is None else f"{names[1]} = {study.axes[1][1][j]:.4g}"
+            a.plot(x, values[sel], "o-", ms=3, color=f"C{k % 10}", label=lab)
+        a.set_ylabel(label)
+    bad = fail_grid[lines[0][1]] if len(shape) == 1 else np.any([fail_grid[s] for _, s in lines], axis=0)
+    if bad.any():
+        for a in ax:
+            for xb in x[bad]:
+                a.axvline(xb, color="C3", alpha=0.25, lw=2)
+        ax[0].plot([], [], color="C3", alpha=0.25, lw=2, label="a point failed (see sweep.json)")
+    if settling_limit is not None:
+        ax[1].axhline(settling_limit * MS, color="C1", label=f"requirement ≤ {settling_limit * MS:g} ms")
+    ax[-1].set_xlabel(_axis_label(names[0], cols[0]))
+    if x.size >= 2 and np.all(x > 0) and names[0] == "beta":
+        ax[0].set_xscale("log")
+    for a in ax:
+        a.grid(True, which="both", alpha=0.3)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize="small")
+    held = ", ".join(f"{n} = {v[0]:.4g}" for n, v in study.axes[2:])
+    sub = f"the simulated move over the grid ({' × '.join(map(str, shape))} points)"
+    if held:
+        sub += f"\nfurther axes at their first value: {held}"
+    fig.suptitle((title + "\n" if title else "") + sub)
+    return fig

@@ -11,6 +11,7 @@ says how to run on several machines, a batch system or Kubernetes.
 Modules
 -------
 engine  The :class:`Study` protocol, :func:`run_study` and its :class:`StudyRun`.
+fingerprint  :func:`canonical` and :func:`fingerprint_of`: a study's inputs hashed exactly.
 demo    :class:`DemoStudy`, a study of seeded random numbers for checking a cluster and the engine.
 worker  A Dask worker preload: one BLAS thread, SIGINT left to the client.
 """
@@ -19,7 +20,9 @@ from __future__ import annotations
 
 from .demo import DemoStudy
 from .engine import Study, StudyRun, part_name, run_study
+from .fingerprint import canonical, fingerprint_of
 
-__all__ = ["Study", "StudyRun", "run_study", "part_name", "DemoStudy", "engine", "demo", "worker"]
+__all__ = ["Study", "StudyRun", "run_study", "part_name", "DemoStudy", "canonical", "fingerprint_of", "engine", "demo",
+           "fingerprint", "worker"]
 
-from . import demo, engine, worker  # noqa: E402  (the submodules as attributes, after the names they hold)
+from . import demo, engine, fingerprint, worker  # noqa: E402  (the submodules as attributes, after the names they hold)
