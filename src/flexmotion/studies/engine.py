@@ -569,7 +569,10 @@ def _dask_client(workers: int | None, scheduler: str | None, worker_wait_s: floa
     environ.update({var: 1 for var in _BLAS_VARS})
     with _quiet_dask(), contextlib.ExitStack() as stack:
         if scheduler is None:
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            # the statistical profiler samples each task's stack every 10 ms, holding the GIL: on
+            # these pure-Python chunks it cost about 10 % (300 Monte Carlo samples, 1 worker)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ,
+                                  "distributed.worker.profile.enabled": False}):
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                        dashboard_address=":0", silence_logs=logging.CRITICAL,
                                        preload=["flexmotion.studies.worker"])
