@@ -336,3 +336,16 @@ def test_save_writes_everything_and_keeps_a_table_already_there(case, tmp_path):
     (out / "montecarlo.parquet").write_bytes(b"engine's table")
     assert "montecarlo.parquet" not in {p.name for p in res.save(out)}
     assert (out / "montecarlo.parquet").read_bytes() == b"engine's table"
+
+
+def test_histogram_edges_of_values_equal_to_round_off():
+    """Found on the linear-motor example with β not sampled: the joint stiffness 6 EI_nom β/l is
+    the same number to round-off in every sample, and equal bins could not split its range."""
+    from flexmotion.plots.montecarlo import histogram_edges
+    v = 3363878.9918557922 + np.array([0.0, 4.656612873077393e-10, 0.0])
+    edges = histogram_edges(v, 5)
+    assert edges.size == 2 and edges[0] < v.min() and v.max() < edges[1]
+    counts, _ = np.histogram(v, bins=edges)
+    assert counts.tolist() == [3]
+    spread = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(histogram_edges(spread, 4), np.histogram_bin_edges(spread, 4))

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from ..gantry.montecarlo import MonteCarloResult, wilson_interval
 
 __all__ = ["MONTECARLO_FIGURES", "N_SCATTER", "histograms_figure", "montecarlo_figures", "scatter_figure",
-           "strongest_pairs", "yield_figure"]
+           "strongest_pairs", "yield_figure", "histogram_edges"]
 
 N_SCATTER = 3
 # the figures, by name (the file is NAME.png); scatter_k only when there is a k-th pair
@@ -47,6 +47,18 @@ def _grid(n: int, width: float = 3.6, height: float = 2.8):
     return fig, axes
 
 
+def histogram_edges(v: np.ndarray, bins: int) -> np.ndarray:
+    """``bins`` equal bins over the values, or one bin around them when their spread is below
+    what equal bins can split (an output the tolerances do not move, equal to round-off: the
+    joint stiffness when β is not sampled)."""
+    try:
+        return np.histogram_bin_edges(v, bins=bins)
+    except ValueError:
+        centre = float(np.mean(v))
+        half = max(float(np.ptp(v)), 1e-6 * abs(centre), np.finfo(float).tiny)
+        return np.array([centre - half, centre + half])
+
+
 def histograms_figure(result: MonteCarloResult) -> Figure:
     """A histogram of each output over the samples that computed it, with the requirement's
     limit where one applies (the pass side shaded)."""
@@ -59,7 +71,7 @@ def histograms_figure(result: MonteCarloResult) -> Figure:
         v = table[c].to_numpy(float)
         v = v[np.isfinite(v)] * k
         if v.size:
-            a.hist(v, bins=min(40, max(5, int(math.sqrt(v.size)))), color="C0", alpha=0.8)
+            a.hist(v, bins=histogram_edges(v, min(40, max(5, int(math.sqrt(v.size))))), color="C0", alpha=0.8)
         if c in limits:
             r = limits[c]
             lim = r.limit * k
